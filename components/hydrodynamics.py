@@ -1,0 +1,183 @@
+"""Hydrodynamics unit: resistance, hydrostatics, radiation added mass and damping.
+
+model.md section 5. Inputs are the hull's pose and velocity; outputs the
+water's force and moment about the hull's centre of gravity G (global frame)
+and the added-mass matrix, which the hull unit treats implicitly (the
+added-mass force is proportional to the acceleration; coupled explicitly it
+would form an algebraic loop, and in heave it is of the order of the
+displacement).
+
+Resistance (mean motion), along the boat's X axis, applied at G:
+
+    R = 1/2 rho (C_dx |Gamma_bX| + C_v |Gamma_b| + C_dw |Gamma_bZ|) |u| u
+
+with u the surge velocity in the boat frame and the areas evaluated, strip by
+strip, at the instantaneous heave, pitch and roll: Gamma_b the wetted surface
+(sum of wetted girths), Gamma_bX its projection normal to X (the largest
+immersed section), Gamma_bZ its projection normal to Z (the waterplane).
+C_v = (1 + k) C_F with C_F from the ITTC-1957 model-ship correlation line at
+the reference Reynolds number; C_dx and C_dw from the boat file; all three
+multiplied by a calibration factor ``drag_scale`` (docs/model-choices.md).
+
+Hydrostatics: each strip's buoyancy rho g A(h) dx acts along the vertical
+through its section centre (see hull_shape), nonlinear in heave, pitch and roll.
+
+Radiation (secondary motions), strip theory about G, frequency omega = the
+stroke frequency 2 pi / T. Per unit length at a section of radius a:
+heave added mass C_33 rho pi a^2 / 2, sway C_22 rho pi a^2 / 2 (rho pi a^2 / 2
+is the high-frequency heave value of a semicircle, Newman 1977, Marine
+Hydrodynamics, section 4.13; C_22, C_33 from the boat file), heave damping
+rho omega B^2 / 4 with B = 2a (the low-frequency far-field limit: the strip's
+volume flux B z_dot leaves as two waves, each of amplitude k B / 2 per unit
+heave; derived in docs/model-choices.md), sway damping C_b22 times the same
+(boat file). Surge added mass k_1 rho V, with k_1 Lamb's longitudinal
+coefficient of the prolate spheroid of the hull's length and section
+(Lamb 1932, Hydrodynamics, art. 373), spread along the hull in proportion to
+section area. Each strip's force acts at its section centre, so the 6 x 6
+matrices are sum over strips of T_s^T diag(a11, a22, a33) T_s dx with
+T_s = [1, -[c_s]x], symmetric and positive semi-definite by construction.
+They enter as -M_s alpha_ddot - S_s alpha_dot, in the boat frame, order
+surge, sway, heave, roll, pitch, yaw.
+
+Fin (skeg): not in the paper, which has no force resisting a steady yaw rate
+or drift; added so that a sweep boat keeps its course (docs/model-choices.md).
+A low-aspect-ratio lifting surface of area A_f at (x_f, 0, z_f):
+F_y = -1/2 rho A_f C_La |u| v_f, v_f the boat-frame lateral velocity at the
+fin, C_La = pi AR / 2 (slender-wing theory; Hoerner & Borst 1985, Fluid-Dynamic
+Lift, ch. 3) with AR = 2 span^2 / A_f (the hull bottom mirrors the fin).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .hull_shape import HullShape, section_properties
+from .vectors import matvec, skew
+
+
+def ittc57_friction(reynolds):
+    """ITTC-1957 model-ship correlation line C_F = 0.075 / (log10 Re - 2)^2."""
+    return 0.075 / (np.log10(reynolds) - 2.0) ** 2
+
+
+def lamb_surge_coefficient(length, diameter):
+    """Lamb's k_1 for a prolate spheroid of given length and (equatorial) diameter."""
+    e = np.sqrt(1.0 - (diameter / length) ** 2)
+    alpha0 = 2.0 * (1.0 - e * e) / e ** 3 * (0.5 * np.log((1.0 + e) / (1.0 - e)) - e)
+    return alpha0 / (2.0 - alpha0)
+
+
+class Hydrodynamics:
+    """Water forces on the hull.
+
+    shape: HullShape; rho (kg/m^3), g (m/s^2), nu (m^2/s);
+    form_factor k; reference_speed (m/s, for the Reynolds number of C_F);
+    shape_drag_coefficient C_dx; wave_drag_coefficient C_dw; drag_scale;
+    heave_added_mass_coefficient C_33; sway_added_mass_coefficient C_22;
+    sway_damping_coefficient C_b22; frequency omega (rad/s);
+    fin = (area m^2, span m, x m, z m).
+    """
+
+    def __init__(self, shape: HullShape, rho, g, nu, form_factor, reference_speed,
+                 shape_drag_coefficient, wave_drag_coefficient, drag_scale,
+                 heave_added_mass_coefficient, sway_added_mass_coefficient,
+                 sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0)):
+        self.shape = shape
+        self.rho, self.g, self.nu = rho, g, nu
+        self.friction_coefficient = ittc57_friction(reference_speed * shape.length / nu)
+        self.C_v = (1.0 + form_factor) * self.friction_coefficient
+        self.C_dx = shape_drag_coefficient
+        self.C_dw = wave_drag_coefficient
+        self.drag_scale = drag_scale
+        self.frequency = frequency
+        area, span, self.fin_x, self.fin_z = fin
+        lift_slope = np.pi * (2.0 * span ** 2 / area) / 2.0 if area > 0 else 0.0
+        self.fin_coefficient = 0.5 * rho * area * lift_slope      # N s^2/m^2 per (m/s)^2
+        self.x_s, self.dx = shape.station_x()
+        self.a_s = shape.station_radius(self.x_s)
+        self.centres = np.stack([self.x_s, 0.0 * self.x_s, shape.centre_z + 0.0 * self.x_s], -1)
+        self.added_mass = self._strip_matrix(
+            surge=lamb_surge_coefficient(shape.length, 2.0 * shape.section_radius)
+            * rho * 0.5 * np.pi * self.a_s ** 2,
+            sway=sway_added_mass_coefficient * rho * 0.5 * np.pi * self.a_s ** 2,
+            heave=heave_added_mass_coefficient * rho * 0.5 * np.pi * self.a_s ** 2)
+        heave_damping = rho * np.asarray(frequency)[..., None] * (2.0 * self.a_s) ** 2 / 4.0
+        self.damping = self._strip_matrix(surge=0.0 * heave_damping,
+                                          sway=sway_damping_coefficient * heave_damping,
+                                          heave=heave_damping)
+
+    def _strip_matrix(self, surge, sway, heave):
+        """sum_s T_s^T diag(surge, sway, heave) T_s dx, T_s = [1, -[c_s]x]; (..., 6, 6)."""
+        C = skew(self.centres)                               # (S, 3, 3)
+        T = np.concatenate([np.broadcast_to(np.eye(3), C.shape), -C], axis=-1)  # (S, 3, 6)
+        surge, sway, heave = np.broadcast_arrays(surge, sway, heave)
+        D = np.stack([surge, sway, heave], axis=-1) * self.dx[..., :, None]  # (..., S, 3)
+        return np.einsum("sia,...si,sib->...ab", T, D, T)
+
+    def strips(self, position, rotation):
+        """Depth below the surface of each section centre, and global centre offsets."""
+        r = np.swapaxes(rotation @ self.centres.T, -1, -2)              # (..., S, 3)
+        depth = -(np.asarray(position)[..., None, 2] + r[..., 2])
+        return depth, r
+
+    def hydrostatics(self, position, rotation):
+        """Buoyancy force and moment about G (global) and the wetted areas.
+
+        position: G (..., 3) m; rotation: R (..., 3, 3) boat to global.
+        Returns dict: force, moment (..., 3); volume m^3; wetted_area,
+        frontal_area (Gamma_bX), waterplane_area (Gamma_bZ) m^2.
+        """
+        depth, r = self.strips(position, rotation)
+        area, girth, breadth = section_properties(self.a_s, depth, self.shape.freeboard)
+        f = self.rho * self.g * area * self.dx                          # (..., S)
+        force = np.stack([0.0 * f.sum(-1), 0.0 * f.sum(-1), f.sum(-1)], -1)
+        moment = np.stack([(r[..., 1] * f).sum(-1), -(r[..., 0] * f).sum(-1), 0.0 * f.sum(-1)], -1)
+        return {"force": force, "moment": moment,
+                "volume": (area * self.dx).sum(-1),
+                "wetted_area": (girth * self.dx).sum(-1),
+                "frontal_area": area.max(-1),
+                "waterplane_area": (breadth * self.dx).sum(-1)}
+
+    def resistance(self, surge_velocity, areas):
+        """Resistance R (N, positive against forward motion) at surge velocity u (m/s)."""
+        u = np.asarray(surge_velocity)
+        c = (self.C_dx * areas["frontal_area"] + self.C_v * areas["wetted_area"]
+             + self.C_dw * areas["waterplane_area"])
+        return 0.5 * self.rho * self.drag_scale * c * np.abs(u) * u
+
+    def resistance_per_speed_squared(self, areas):
+        """R / u^2 (N s^2/m^2) at the given wetted areas."""
+        return self.resistance(1.0, areas)
+
+    def loads(self, position, rotation, velocity_boat, angular_velocity_boat):
+        """Water force and moment about G (global frame), excluding added-mass terms.
+
+        velocity_boat, angular_velocity_boat: R^T G_dot and R^T omega (..., 3).
+        Returns dict with force, moment (global), resistance (N), and the areas.
+        """
+        hs = self.hydrostatics(position, rotation)
+        R_drag = self.resistance(velocity_boat[..., 0], hs)
+        nu6 = np.concatenate([velocity_boat, angular_velocity_boat], axis=-1)
+        damp = -matvec6(self.damping, nu6)
+        u, v, w = velocity_boat[..., 0], velocity_boat[..., 1], velocity_boat[..., 2]
+        p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]
+        F_fin = -self.fin_coefficient * np.abs(u) * (v + r * self.fin_x - p * self.fin_z)
+        zero = 0.0 * R_drag
+        f_boat = damp[..., :3] + np.stack([-R_drag, F_fin, zero], -1)
+        m_boat = damp[..., 3:] + np.stack([-self.fin_z * F_fin, zero, self.fin_x * F_fin], -1)
+        force = hs["force"] + matvec(rotation, f_boat)
+        moment = hs["moment"] + matvec(rotation, m_boat)
+        out = dict(hs)
+        out.update(force=force, moment=moment, resistance=R_drag)
+        return out
+
+    def added_mass_global(self, rotation):
+        """Added-mass matrix rotated to the global frame, about G, (..., 6, 6)."""
+        Rb = np.zeros(rotation.shape[:-2] + (6, 6))
+        Rb[..., :3, :3] = rotation
+        Rb[..., 3:, 3:] = rotation
+        return Rb @ self.added_mass @ np.swapaxes(Rb, -1, -2)
+
+
+def matvec6(M, v):
+    """M v for (..., 6, 6) M and (..., 6) v."""
+    return (M @ v[..., None])[..., 0]

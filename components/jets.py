@@ -1,0 +1,142 @@
+"""Second-order jets: a value with its first and second time derivatives.
+
+The crew's motion laws (model.md section 2) are written once as functions of
+time; evaluating them on jets gives positions, velocities and accelerations
+exactly (forward-mode differentiation to second order), on scalars or numpy
+arrays alike.  A jet ``(v, d, dd)`` stands for ``f(t), f'(t), f''(t)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class Jet:
+    """A value ``v`` with first and second derivatives ``d`` and ``dd``."""
+
+    __slots__ = ("v", "d", "dd")
+    __array_priority__ = 1000  # so ndarray op Jet defers to Jet
+
+    def __init__(self, v, d=0.0, dd=0.0):
+        self.v = np.asarray(v, dtype=float)
+        self.d = np.asarray(d, dtype=float)
+        self.dd = np.asarray(dd, dtype=float)
+
+    # --- arithmetic -------------------------------------------------------
+    def __add__(self, o):
+        o = lift(o)
+        return Jet(self.v + o.v, self.d + o.d, self.dd + o.dd)
+
+    __radd__ = __add__
+
+    def __neg__(self):
+        return Jet(-self.v, -self.d, -self.dd)
+
+    def __sub__(self, o):
+        return self + (-lift(o))
+
+    def __rsub__(self, o):
+        return lift(o) + (-self)
+
+    def __mul__(self, o):
+        o = lift(o)
+        return Jet(self.v * o.v,
+                   self.d * o.v + self.v * o.d,
+                   self.dd * o.v + 2.0 * self.d * o.d + self.v * o.dd)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, o):
+        return self * reciprocal(lift(o))
+
+    def __rtruediv__(self, o):
+        return lift(o) * reciprocal(self)
+
+    def __pow__(self, n):
+        return compose(self, self.v ** n, n * self.v ** (n - 1),
+                       n * (n - 1) * self.v ** (n - 2))
+
+    def __repr__(self):
+        return f"Jet({self.v!r}, {self.d!r}, {self.dd!r})"
+
+
+def lift(x) -> Jet:
+    """A constant as a jet (derivatives zero)."""
+    return x if isinstance(x, Jet) else Jet(x, 0.0, 0.0)
+
+
+def compose(u: Jet, f, f1, f2) -> Jet:
+    """Chain rule: the jet of f(u) given f, f', f'' evaluated at u.v."""
+    return Jet(f, f1 * u.d, f2 * u.d ** 2 + f1 * u.dd)
+
+
+def reciprocal(u: Jet) -> Jet:
+    return compose(u, 1.0 / u.v, -1.0 / u.v ** 2, 2.0 / u.v ** 3)
+
+
+def sin(u):
+    u = lift(u)
+    s, c = np.sin(u.v), np.cos(u.v)
+    return compose(u, s, c, -s)
+
+
+def cos(u):
+    u = lift(u)
+    s, c = np.sin(u.v), np.cos(u.v)
+    return compose(u, c, -s, -c)
+
+
+def sqrt(u):
+    u = lift(u)
+    r = np.sqrt(u.v)
+    return compose(u, r, 0.5 / r, -0.25 / (r * u.v))
+
+
+def arcsin(u):
+    u = lift(u)
+    q = 1.0 - u.v ** 2
+    return compose(u, np.arcsin(u.v), q ** -0.5, u.v * q ** -1.5)
+
+
+def arccos(u):
+    u = lift(u)
+    q = 1.0 - u.v ** 2
+    return compose(u, np.arccos(u.v), -q ** -0.5, -u.v * q ** -1.5)
+
+
+class Vec3:
+    """A 3-vector of jets (x, y, z), each possibly an array over samples."""
+
+    __slots__ = ("x", "y", "z")
+
+    def __init__(self, x, y, z):
+        self.x, self.y, self.z = lift(x), lift(y), lift(z)
+
+    def __add__(self, o):
+        return Vec3(self.x + o.x, self.y + o.y, self.z + o.z)
+
+    def __sub__(self, o):
+        return Vec3(self.x - o.x, self.y - o.y, self.z - o.z)
+
+    def scale(self, k):
+        return Vec3(self.x * k, self.y * k, self.z * k)
+
+    def dot(self, o):
+        return self.x * o.x + self.y * o.y + self.z * o.z
+
+    def cross(self, o):
+        return Vec3(self.y * o.z - self.z * o.y,
+                    self.z * o.x - self.x * o.z,
+                    self.x * o.y - self.y * o.x)
+
+    def norm(self):
+        return sqrt(self.dot(self))
+
+    def lerp(self, o, f):
+        """self + f (o - self)."""
+        return self + (o - self).scale(f)
+
+    def stack(self, order: int) -> np.ndarray:
+        """Component array of derivative ``order`` (0, 1, 2), shape (..., 3)."""
+        attr = ("v", "d", "dd")[order]
+        parts = [getattr(c, attr) for c in (self.x, self.y, self.z)]
+        return np.stack(np.broadcast_arrays(*parts), axis=-1)

@@ -1,0 +1,147 @@
+"""Oar unit: oarlock force curves and the lever relations (model.md sections 2 and 4).
+
+Each oar is a massless perfect lever pinned at its oarlock. With L the oar
+length and r_h the hand-to-oarlock distance, the oarlock force F_o fixes the
+blade force (r_h / L) F_o and the hand force ((L - r_h) / L) F_o.
+
+Oarlock force, boat frame, per oarlock, periodic in the stroke time t in [0, T):
+
+- drive, 0 <= t < tau_a: F_X(t) = a3 t^3 + a2 t^2 + a1 t + a0, zero at the catch
+  and at the end of the drive, peak F_peak at a fraction beta of the drive;
+- recovery, tau_a <= t < T: F_X(t) = b2 t^2 + b1 t + b0, zero at tau_a and T,
+  minimum F_min half way.
+
+The vertical component uses the same shapes scaled to F_Zmax and F_Zmin.
+The lateral component (normal to the shaft, the oar's angle times F_X) is
+neglected, as in the paper: a sculler's two lateral forces cancel, and for a
+sweep boat this is the model's simplification (stated in docs/model-choices.md).
+
+Reading of F_Xmax (model.md section 4 leaves it open): F_Xmax is the rower's
+peak force, shared equally by a sculler's two oarlocks (F_Xmax / 2 at each)
+and carried by a sweep rower's one oarlock. Read per oarlock instead, the
+LW1x's cycle-mean thrust would need about 2.5 times the resistance of a real
+single scull (R / u^2 near 8 N s^2/m^2 against the published 3 to 3.5).
+
+Crew balance: a shell with its crew aboard is statically unstable in roll (the
+crew's centre of mass lies above the metacentre); rowers keep it upright
+through the oars (blades on or in the water, handle heights). The unit models
+this as a roll moment -K_b phi - C_b phi_dot about the boat's X axis, an
+addition to the paper's model documented in docs/model-choices.md.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import stroke
+from .vectors import cross
+
+
+def drive_shape_coefficient(beta):
+    """b in f(s) = A s (1 - s)(1 + b s) so that f peaks at s = beta (1/3 < beta < 2/3)."""
+    return (2.0 * beta - 1.0) / (2.0 * beta - 3.0 * beta ** 2)
+
+
+def drive_force(t, tau_a, peak, beta):
+    """Drive-phase cubic, zero at t = 0 and t = tau_a, maximum ``peak`` at beta tau_a."""
+    b = drive_shape_coefficient(beta)
+    A = peak / (beta * (1.0 - beta) * (1.0 + b * beta))
+    s = t / tau_a
+    return A * s * (1.0 - s) * (1.0 + b * s)
+
+
+def drive_coefficients(tau_a, peak, beta):
+    """(a3, a2, a1, a0) of the drive cubic in t (N/s^3, N/s^2, N/s, N)."""
+    b = drive_shape_coefficient(beta)
+    A = peak / (beta * (1.0 - beta) * (1.0 + b * beta))
+    # A (s - s^2 + b s^2 - b s^3) with s = t / tau_a
+    return (-A * b / tau_a ** 3, A * (b - 1.0) / tau_a ** 2, A / tau_a, 0.0 * tau_a)
+
+
+def recovery_force(t, tau_a, period, minimum):
+    """Recovery quadratic, zero at t = tau_a and t = T, value ``minimum`` half way."""
+    return 4.0 * minimum * (t - tau_a) * (period - t) / (period - tau_a) ** 2
+
+
+def recovery_coefficients(tau_a, period, minimum):
+    """(b2, b1, b0) of the recovery quadratic in t."""
+    k = 4.0 * minimum / (period - tau_a) ** 2
+    return (-k, k * (tau_a + period), -k * tau_a * period)
+
+
+def force_curve(t_stroke, tau_a, period, peak, minimum, beta):
+    """Periodic oarlock force component at stroke time t_stroke in [0, T)."""
+    drive = t_stroke < tau_a
+    return np.where(drive,
+                    drive_force(np.minimum(t_stroke, tau_a), tau_a, peak, beta),
+                    recovery_force(np.maximum(t_stroke, tau_a), tau_a, period, minimum))
+
+
+def lever_forces(oarlock_force, oar_length, hand_radius):
+    """Blade and hand forces from the oarlock force (model.md section 2).
+
+    Returns (blade, hand): the water's force on the blade, (r_h / L) F_o, and
+    the hand's force on the handle, ((L - r_h) / L) F_o; oarlock_force = blade + hand.
+    """
+    k = np.asarray(hand_radius / oar_length)[..., None]
+    return k * oarlock_force, (1.0 - k) * oarlock_force
+
+
+class Oars:
+    """Forces of every oar on boat plus crew.
+
+    Parameters (per oarlock, arrays of length n_oarlocks unless noted):
+      oarlock_position (n, 3) m, boat frame;  oar_length (n,) m;
+      hand_radius (n,) m (r_h);  share (n,): the fraction of the rower's peak
+      force this oarlock carries (1/2 scull, 1 sweep);  rower (n,) seat index;
+      per rower (n_rowers,), scalars or arrays over samples:
+      fx_max, fx_min, fz_max, fz_min (N); peak_fraction beta;
+      cadence (strokes/min); drive_time_law (c0 s, c1); balance (K_b N m/rad, C_b N m s/rad).
+    """
+
+    def __init__(self, oarlock_position, oar_length, hand_radius, share, rower,
+                 fx_max, fx_min, fz_max, fz_min, peak_fraction, cadence,
+                 drive_time_law=(0.35, 0.2333), balance=(0.0, 0.0)):
+        self.oarlock_position = np.asarray(oarlock_position, dtype=float)
+        self.oar_length = np.asarray(oar_length, dtype=float)
+        self.hand_radius = np.asarray(hand_radius, dtype=float)
+        self.share = np.asarray(share, dtype=float)
+        self.rower = list(rower)
+        self.fx_max = list(fx_max)
+        self.fx_min = list(fx_min)
+        self.fz_max = list(fz_max)
+        self.fz_min = list(fz_min)
+        self.peak_fraction = peak_fraction
+        self.period = stroke.stroke_period(cadence)
+        self.drive_time = stroke.drive_time(self.period, *drive_time_law)
+        self.balance = balance
+
+    def oarlock_forces(self, t):
+        """Oarlock forces F_o, boat frame, shape (..., n_oarlocks, 3), N."""
+        ts = stroke.phase_time(t, self.period)
+        cols = []
+        for i, j in enumerate(self.rower):
+            k = self.share[i]
+            fx = force_curve(ts, self.drive_time, self.period, k * self.fx_max[j],
+                             k * self.fx_min[j], self.peak_fraction)
+            fz = force_curve(ts, self.drive_time, self.period, k * self.fz_max[j],
+                             k * self.fz_min[j], self.peak_fraction)
+            cols.append(np.stack(np.broadcast_arrays(fx, 0.0 * fx, fz), axis=-1))
+        return np.stack(cols, axis=-2)
+
+    def loads(self, t, hands, roll=0.0, roll_rate=0.0):
+        """Force and moment (about G) of the oars and balance on boat plus crew.
+
+        t: time (s); hands: hand positions (..., n_oarlocks, 3), boat frame, m;
+        roll (rad) and roll_rate (rad/s) for the crew balance.
+        Returns dict: force (..., 3) N and moment (..., 3) N m, boat frame;
+        oarlock_force, blade_force, hand_force (..., n, 3).
+        """
+        F_o = self.oarlock_forces(t)
+        blade, hand = lever_forces(F_o, self.oar_length, self.hand_radius)
+        force = blade.sum(axis=-2)
+        moment = (cross(self.oarlock_position, F_o) - cross(hands, hand)).sum(axis=-2)
+        K_b, C_b = self.balance
+        balance = -K_b * np.asarray(roll) - C_b * np.asarray(roll_rate)
+        moment = moment + np.stack(np.broadcast_arrays(balance, 0.0 * balance, 0.0 * balance), axis=-1)
+        return {"force": force, "moment": moment, "oarlock_force": F_o,
+                "blade_force": blade, "hand_force": hand}

@@ -1,0 +1,330 @@
+"""Rower unit: the crew's prescribed motion and its mass moments (model.md section 2).
+
+Each rower is twelve rigid body parts (head, trunk, and on each side upper
+arm, forearm with hand, thigh, shank, foot) whose centres of mass x_k(t) in
+the boat frame follow smooth periodic motion laws of period T = 60 / r:
+
+- the seat (hips) slides towards the bow during the drive and back in the
+  recovery; the feet stay on the stretcher; each knee follows from the
+  two-link geometry of thigh and shank between hip and ankle;
+- the trunk swings from leaning towards the stern at the catch to leaning
+  towards the bow at the finish;
+- the hands follow the oar handles: the hand's distance ahead of the shoulder
+  (the reach) closes from straight arms at the catch to the finish; the oar
+  angle follows from the handle's position on its arc about the oarlock, and
+  each elbow from the two-link geometry of upper arm and forearm.
+
+Legs, trunk and arms overlap in time through ``stroke.drive_recovery_profile``.
+Every law is C2 (positions, velocities and accelerations continuous).
+
+The unit hands the hull the aggregates of model.md section 3 rather than 48
+trajectories (all boat-frame, about the hull's centre of gravity G):
+
+    mass       sum m_k                      kg
+    s, s1, s2  sum m_k x_k, its first and second time derivatives   kg m, kg m/s, kg m/s^2
+    sxx        sum m_k x_k x_k^T            kg m^2
+    sxv        sum m_k x_k x_k'^T           kg m^2/s
+    sxa        sum m_k x_k x x_k''          kg m^2/s^2
+
+and, per oarlock, the hand position (m, boat frame) and the oar angle (rad,
+zero with the shaft normal to the boat axis, positive with the handle towards
+the bow).
+
+Frames: boat frame X towards the bow, Y to port, Z up; the rower faces the stern.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from . import jets, stroke
+from .jets import Jet, Vec3
+from .vectors import cross
+
+PARTS = ("head", "trunk",
+         "upper_arm_port", "upper_arm_starboard",
+         "forearm_hand_port", "forearm_hand_starboard",
+         "thigh_port", "thigh_starboard",
+         "shank_port", "shank_starboard",
+         "foot_port", "foot_starboard")
+
+
+@dataclass
+class Anthropometry:
+    """Segment data of one crew (fractions of body mass and of stature).
+
+    mass fractions: head, trunk, upper arm, forearm, hand, thigh, shank, foot
+    (one side); com ratios: distance of the segment's centre of mass from its
+    proximal joint over the segment length; lengths over stature.
+    """
+    fractions: dict
+    com_ratios: dict
+    length_ratios: dict
+
+    def mass_fractions(self):
+        """Fractions of the twelve PARTS, normalised to sum exactly to 1."""
+        f = self.fractions
+        one_side = f["upper_arm"] + f["forearm"] + f["hand"] + f["thigh"] + f["shank"] + f["foot"]
+        total = f["head"] + f["trunk"] + 2.0 * one_side
+        if abs(total - 1.0) > 2e-3:
+            raise ValueError(f"segment mass fractions sum to {total:.4f}, not 1")
+        per_part = {
+            "head": f["head"], "trunk": f["trunk"],
+            "upper_arm": f["upper_arm"], "forearm_hand": f["forearm"] + f["hand"],
+            "thigh": f["thigh"], "shank": f["shank"], "foot": f["foot"],
+        }
+        return np.array([per_part[p.replace("_port", "").replace("_starboard", "")]
+                         for p in PARTS]) / total
+
+
+@dataclass
+class Technique:
+    """The prescribed stroke (angles in radians, lengths in metres)."""
+    catch_angle: float          # oar angle at the catch (negative: handle towards the stern)
+    slide: float                # seat travel, m
+    trunk_angle_catch: float    # trunk from vertical, negative leaning to the stern
+    trunk_angle_finish: float
+    reach_catch: float          # hand ahead of (sternward of) the shoulder at the catch, m
+    reach_finish: float
+    ankle_offset_catch: float   # hip ahead (bowward) of the ankle at the catch, m
+    legs: tuple                 # ((drive on a, b), (recovery off a, b)) as fractions
+    trunk: tuple
+    arms: tuple
+
+
+@dataclass
+class Seat:
+    """One rower's place in the boat (boat frame, m) and body."""
+    mass: object            # kg (scalar or array over samples)
+    stature: float          # m
+    oarlock_x: float        # x of this seat's oarlock pins
+    sides: tuple            # (+1,) port sweep, (-1,) starboard sweep, (+1, -1) sculler
+    oarlock_y: float        # |y| of the pin (half the span, or the spread)
+    oarlock_z: float        # z of the pin
+    seat_z: float           # z of the seat top
+    hip_height: float       # hip joint above the seat top
+    stretcher_drop: float   # ankle below the seat top
+    hand_radius: float      # r_h: hand (grip centre) to oarlock pin, m
+    sweep_hand_gap: float   # distance between a sweep rower's hands along the shaft
+
+
+class Rowers:
+    """The crew: kinematics of every seat, and its aggregate mass moments.
+
+    ``moments(t)`` returns a dict of the aggregates above at time t (s). The
+    cadence and seat masses may be numpy arrays over samples; results then
+    carry that leading shape, with vector axes last.
+    """
+
+    def __init__(self, seats, technique: Technique, anthropometry: Anthropometry,
+                 cadence, drive_time_law=(0.35, 0.2333)):
+        self.seats = list(seats)
+        self.technique = technique
+        self.anthropometry = anthropometry
+        self.cadence = np.asarray(cadence, dtype=float)
+        self.period = stroke.stroke_period(self.cadence)
+        self.drive_time = stroke.drive_time(self.period, *drive_time_law)
+        self.drive_fraction = self.drive_time / self.period
+        self.fractions = anthropometry.mass_fractions()
+        self.n_oarlocks = sum(len(s.sides) for s in self.seats)
+        self._table = None
+
+    # ----------------------------------------------------------- kinematics
+    def part_positions(self, phase: Jet):
+        """Boat-frame centres of mass of every part, as Vec3 jets in the phase.
+
+        phase: stroke phase tau = (t mod T) / T as a jet (derivatives are with
+        respect to tau; divide by T and T^2 for time derivatives).
+        Returns (list over seats of list of 12 Vec3, list over oarlocks of
+        (hand Vec3, oar angle Jet)).
+        """
+        tq = self.technique
+        d = self.drive_fraction
+        legs = stroke.drive_recovery_profile(phase, d, *tq.legs)
+        trunk = stroke.drive_recovery_profile(phase, d, *tq.trunk)
+        arms = stroke.drive_recovery_profile(phase, d, *tq.arms)
+        a = self.anthropometry
+        parts_all, hands_all = [], []
+        for seat in self.seats:
+            H = seat.stature
+            L = {k: v * H for k, v in a.length_ratios.items()}
+            theta = tq.trunk_angle_catch + (tq.trunk_angle_finish - tq.trunk_angle_catch) * trunk
+            reach = tq.reach_catch + (tq.reach_finish - tq.reach_catch) * arms
+            # Catch geometry, fixed for the seat: the hand at the catch angle
+            # sets where the hips must be at the catch.
+            x_hand_catch = seat.oarlock_x + seat.hand_radius * np.sin(tq.catch_angle)
+            x_hip_catch = (x_hand_catch + tq.reach_catch
+                           - L["trunk"] * np.sin(tq.trunk_angle_catch))
+            hip_x = x_hip_catch + tq.slide * legs
+            hip_z = seat.seat_z + seat.hip_height
+            ankle_x = x_hip_catch - tq.ankle_offset_catch
+            ankle_z = seat.seat_z - seat.stretcher_drop
+            e_trunk = Vec3(jets.sin(theta), 0.0, jets.cos(theta))
+            hip_mid = Vec3(hip_x, 0.0, hip_z)
+            shoulder_mid = hip_mid + e_trunk.scale(L["trunk"])
+            head = shoulder_mid + e_trunk.scale(L["head_com"])
+            trunk_com = hip_mid + e_trunk.scale(L["trunk"] * a.com_ratios["trunk"])
+            parts = {"head": head, "trunk": trunk_com}
+            # legs, one per side (y = +-hip half width)
+            for side, name in ((1.0, "port"), (-1.0, "starboard")):
+                y = side * 0.5 * L["hip_width"]
+                hip = Vec3(hip_x, y, hip_z)
+                ankle = Vec3(ankle_x, y, ankle_z)
+                knee = _two_link(hip, ankle, L["thigh"], L["shank"], Vec3(-1.0, 0.0, 1.0))
+                parts[f"thigh_{name}"] = hip.lerp(knee, a.com_ratios["thigh"])
+                parts[f"shank_{name}"] = knee.lerp(ankle, a.com_ratios["shank"])
+                parts[f"foot_{name}"] = ankle + Vec3(-L["foot_com_forward"], 0.0, -L["foot_com_drop"])
+            # handles, oar angles and arms
+            grips, seat_hands = self._grips(seat, shoulder_mid, reach)
+            hands_all.extend(seat_hands)
+            for side, name in ((1.0, "port"), (-1.0, "starboard")):
+                shoulder = shoulder_mid + Vec3(0.0, side * 0.5 * L["shoulder_width"], 0.0)
+                grip = grips[name]
+                elbow = _two_link(shoulder, grip, L["upper_arm"], L["forearm_grip"],
+                                  Vec3(1.0, side, -1.0))
+                parts[f"upper_arm_{name}"] = shoulder.lerp(elbow, a.com_ratios["upper_arm"])
+                parts[f"forearm_hand_{name}"] = elbow.lerp(grip, a.com_ratios["forearm_hand"])
+            parts_all.append([parts[p] for p in PARTS])
+        return parts_all, hands_all
+
+    def _grips(self, seat, shoulder_mid, reach):
+        """Grip points of both arms and (hand, oar angle) per oarlock of a seat."""
+        hand_x = shoulder_mid.x - reach
+        out = []
+        grips = {}
+        if len(seat.sides) == 2:  # sculler: the port arm holds the port handle
+            for side, name in ((1.0, "port"), (-1.0, "starboard")):
+                angle = jets.arcsin((hand_x - seat.oarlock_x) / seat.hand_radius)
+                hand = Vec3(hand_x, side * (seat.oarlock_y - seat.hand_radius * jets.cos(angle)),
+                            seat.oarlock_z)
+                grips[name] = hand
+                out.append((hand, angle))
+        else:  # sweep: both hands on one handle, the effective hand between them
+            side = seat.sides[0]
+            angle = jets.arcsin((hand_x - seat.oarlock_x) / seat.hand_radius)
+            pin = Vec3(seat.oarlock_x, side * seat.oarlock_y, seat.oarlock_z)
+            along = Vec3(jets.sin(angle), -side * jets.cos(angle), 0.0)  # pin -> handle
+            hand = pin + along.scale(seat.hand_radius)
+            half = 0.5 * seat.sweep_hand_gap
+            outer = hand + along.scale(half)
+            inner = hand - along.scale(half)
+            # the outer hand (handle end) is held by the arm on the side away from the pin
+            grips["port" if side < 0 else "starboard"] = outer
+            grips["starboard" if side < 0 else "port"] = inner
+            out.append((hand, angle))
+        return grips, out
+
+    # ------------------------------------------------------------ moments
+    def phase_moments(self, phase):
+        """Aggregates as functions of the phase tau (per-tau derivatives).
+
+        Returns a dict of arrays: s, s_t, s_tt (.., 3); sxx, sxv (.., 3, 3)
+        with sxv = sum m x x_tau^T; sxa (.., 3) = sum m x x x_tautau;
+        hands (.., n_oarlocks, 3) and oar_angle (.., n_oarlocks).
+        """
+        ph = Jet(phase, 1.0, 0.0)
+        parts_all, hands_all = self.part_positions(ph)
+        out = {k: 0.0 for k in ("s", "s_t", "s_tt", "sxx", "sxv", "sxa")}
+        for seat, parts in zip(self.seats, parts_all):
+            m = np.asarray(seat.mass, dtype=float)[..., None] * self.fractions  # (.., 12)
+            X = _stack_parts([p.stack(0) for p in parts])    # (.., 12, 3)
+            V = _stack_parts([p.stack(1) for p in parts])
+            A = _stack_parts([p.stack(2) for p in parts])
+            mw = m[..., None]
+            out["s"] = out["s"] + np.sum(mw * X, axis=-2)
+            out["s_t"] = out["s_t"] + np.sum(mw * V, axis=-2)
+            out["s_tt"] = out["s_tt"] + np.sum(mw * A, axis=-2)
+            out["sxx"] = out["sxx"] + np.einsum("...k,...ki,...kj->...ij", m, X, X)
+            out["sxv"] = out["sxv"] + np.einsum("...k,...ki,...kj->...ij", m, X, V)
+            out["sxa"] = out["sxa"] + np.sum(mw * cross(X, A), axis=-2)
+        out["hands"] = _stack_parts([h.stack(0) for h, _ in hands_all])
+        out["hands_t"] = _stack_parts([h.stack(1) for h, _ in hands_all])
+        out["oar_angle"] = np.stack(np.broadcast_arrays(*[a.v for _, a in hands_all]), axis=-1)
+        out["oar_angle_t"] = np.stack(np.broadcast_arrays(*[a.d for _, a in hands_all]), axis=-1)
+        return out
+
+    def mass(self):
+        """Total crew mass (kg)."""
+        return sum(np.asarray(s.mass, dtype=float) for s in self.seats)
+
+    def moments(self, t, exact=False):
+        """Crew aggregates at time t (s), time derivatives, boat frame.
+
+        exact=False interpolates a periodic table of the exact jets (built once,
+        2048 points a stroke); exact=True evaluates the jets directly.
+        """
+        T = self.period
+        phase = stroke.phase_time(t, T) / T
+        if exact or self.cadence.ndim > 0:
+            p = self.phase_moments(phase)
+        else:
+            p = self._interpolate(phase)
+        return scale_to_time(p, T, self.mass())
+
+    def _interpolate(self, phase):
+        if self._table is None:
+            grid = np.linspace(0.0, 1.0, 2049)
+            p = self.phase_moments(grid[:-1])
+            self._keys = [(k, p[k].shape[1:]) for k in p]
+            flat = np.concatenate([p[k].reshape(len(grid) - 1, -1) for k in p], axis=1)
+            flat = np.vstack([flat, flat[:1]])
+            self._table = CubicSpline(grid, flat, axis=0, bc_type="periodic")
+        row = self._table(phase)
+        out, i = {}, 0
+        for k, shape in self._keys:
+            n = int(np.prod(shape)) if shape else 1
+            out[k] = row[..., i:i + n].reshape(row.shape[:-1] + shape)
+            i += n
+        return out
+
+    def check_reach(self, n=400):
+        """Raise ValueError if the technique asks a limb to stretch past its length."""
+        grid = np.linspace(0.0, 1.0, n, endpoint=False)
+        with np.errstate(invalid="ignore"):
+            p = self.phase_moments(grid.reshape((n,) + (1,) * self.cadence.ndim))
+        bad = ~np.isfinite(p["s"]).all(axis=-1)
+        if np.any(bad):
+            tau = grid[np.argmax(bad.reshape(n, -1).any(axis=1))]
+            raise ValueError(
+                f"technique infeasible: a limb cannot reach at stroke phase {tau:.3f} "
+                "(check reach, slide, trunk angles and rigging)")
+        if np.any(np.abs(p["oar_angle"]) >= np.pi / 2):
+            raise ValueError("technique infeasible: the handle leaves its arc about the oarlock")
+
+
+def scale_to_time(p, T, mass):
+    """Turn phase-derivative aggregates into time-derivative ones (period T)."""
+    T = np.asarray(T, dtype=float)
+    T1 = T[..., None] if T.ndim else T
+    T2 = T[..., None, None] if T.ndim else T
+    return {
+        "mass": mass,
+        "s": p["s"], "s1": p["s_t"] / T1, "s2": p["s_tt"] / T1 ** 2,
+        "sxx": p["sxx"], "sxv": p["sxv"] / T2, "sxa": p["sxa"] / T1 ** 2,
+        "hands": p["hands"], "hand_velocity": p["hands_t"] / T2,
+        "oar_angle": p["oar_angle"], "oar_angular_velocity": p["oar_angle_t"] / T1,
+    }
+
+
+def _stack_parts(vectors):
+    """Stack (.., 3) arrays of possibly different batch shapes along axis -2."""
+    shape = np.broadcast_shapes(*[v.shape for v in vectors])
+    return np.stack([np.broadcast_to(v, shape) for v in vectors], axis=-2)
+
+
+def _two_link(root: Vec3, tip: Vec3, l1, l2, bend: Vec3) -> Vec3:
+    """Middle joint of a two-link chain root-tip with link lengths l1, l2.
+
+    The joint lies in the plane of root-tip and the ``bend`` direction, on the
+    bend side.  NaN where the chain cannot reach (checked by check_reach).
+    """
+    D = tip - root
+    c = D.norm()
+    u = D.scale(1.0 / c)
+    a = (l1 * l1 - l2 * l2 + c * c) / (2.0 * c)
+    h = jets.sqrt(l1 * l1 - a * a)
+    n = bend - u.scale(bend.dot(u))
+    n = n.scale(1.0 / n.norm())
+    return root + u.scale(a) + n.scale(h)

@@ -1,0 +1,65 @@
+"""Stroke timing shared by the rower and oar units (model.md sections 2 and 4).
+
+The stroke period is T = 60 / r for a cadence r in strokes per minute; the
+stroke phase runs from the catch at t = 0.  The drive (active phase) lasts
+tau_a and the recovery the rest of the period.
+
+Drive-time law (model.md section 4 leaves it open): tau_a = c0 + c1 T, a
+straight line through Kleshnev's measured drive times, about 1.05 s at
+20 strokes/min and 0.70 s at 40 strokes/min (V. Kleshnev, Rowing
+Biomechanics Newsletter 2006 no. 6 "Rhythm", and The Biomechanics of Rowing,
+Crowood 2016, fig. 2.5): c0 = 0.35 s, c1 = 0.2333.  It gives 0.817 s (41 % of
+the cycle) at 30 /min and 0.739 s (44 %) at 36 /min: the drive shortens slowly
+with rate while the recovery absorbs most of the change.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import jets
+
+
+def stroke_period(cadence):
+    """Stroke period T (s) for a cadence r (strokes/min)."""
+    return 60.0 / np.asarray(cadence, dtype=float)
+
+
+def drive_time(period, c0, c1):
+    """Drive duration tau_a (s) from the linear drive-time law tau_a = c0 + c1 T."""
+    return c0 + c1 * np.asarray(period, dtype=float)
+
+
+def phase_time(t, period):
+    """Time since the last catch, in [0, T)."""
+    return np.mod(t, period)
+
+
+def smootherstep(x):
+    """C2 ramp from 0 (x <= 0) to 1 (x >= 1), 6x^5 - 15x^4 + 10x^3, on a jet.
+
+    Its first and second derivatives vanish at both ends, so motion laws built
+    from it have continuous positions, velocities and accelerations.
+    """
+    x = jets.lift(x)
+    inside = (x.v > 0.0) & (x.v < 1.0)
+    u = np.clip(x.v, 0.0, 1.0)
+    f = u ** 3 * (10.0 + u * (-15.0 + 6.0 * u))
+    f1 = np.where(inside, 30.0 * u ** 2 * (1.0 - u) ** 2, 0.0)
+    f2 = np.where(inside, 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u), 0.0)
+    return jets.compose(x, f, f1, f2)
+
+
+def drive_recovery_profile(tau, drive_fraction, on, off):
+    """Smooth profile rising 0 -> 1 in the drive and falling 1 -> 0 in the recovery.
+
+    tau: phase time over period (jet, in [0, 1)); drive_fraction d = tau_a / T.
+    on = (a, b): the rise spans fractions a..b of the drive;
+    off = (a, b): the fall spans fractions a..b of the recovery.
+    This is how legs, trunk and arms overlap in time (model.md section 2).
+    """
+    d = drive_fraction
+    rise = smootherstep((tau - on[0] * d) / ((on[1] - on[0]) * d))
+    r0 = d + off[0] * (1.0 - d)
+    r1 = d + off[1] * (1.0 - d)
+    fall = smootherstep((tau - r0) / (r1 - r0))
+    return rise - fall

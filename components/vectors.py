@@ -1,0 +1,27 @@
+"""Small 3-vector helpers on (..., 3) arrays (faster than np.cross on tiny arrays)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def cross(a, b):
+    """a x b along the last axis, broadcasting."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def skew(v):
+    """Cross-product matrix [v]x (so [v]x a = v x a), shape (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    z = np.zeros_like(v[..., 0])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def matvec(M, v):
+    """M v for (..., 3, 3) M and (..., 3) v."""
+    return (M @ np.asarray(v, dtype=float)[..., None])[..., 0]

@@ -1,0 +1,212 @@
+"""The coupled reference: all four units in one right-hand side, solved by
+scipy's solve_ivp (DOP853) at tight tolerance, stroke by stroke.
+
+It is the truth the co-simulation is measured against. Each stroke is
+integrated in two pieces (drive, recovery) so that no step straddles the
+kinks of the oarlock force curves.
+"""
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
+
+from components.hull import rotation_matrix
+from .boat import Boat
+
+
+class SimulationDiverged(Exception):
+    """The simulation left the physical range: ``at t = ... s: quantity ...``."""
+
+    def __init__(self, t, quantity):
+        self.t, self.quantity = t, quantity
+        super().__init__(f"simulation diverged at t = {t:.3f} s: {quantity}")
+
+
+class CoupledSystem:
+    """hull + rowers + oars + hydrodynamics as one ODE dy/dt = f(t, y).
+
+    Options switch terms off for the exact-answer tests: water (all water
+    forces), buoyancy_only (hydrostatics without drag and radiation),
+    oar_forces, gravity, rowers_still (the crew frozen at a stroke phase).
+    """
+
+    def __init__(self, boat: Boat, water=True, oar_forces=True, gravity=True,
+                 buoyancy_only=False, rowers_still=None):
+        self.boat = boat
+        self.water, self.oar_forces, self.gravity = water, oar_forces, gravity
+        self.buoyancy_only = buoyancy_only
+        self.rowers_still = rowers_still
+        self.evaluations = 0
+        if not gravity:
+            boat.hull.g_vec = np.zeros(3)
+
+    def crew(self, t):
+        b = self.boat
+        if self.rowers_still is None:
+            return b.rowers.moments(t)
+        m = b.rowers.moments(self.rowers_still * b.period)
+        for k in ("s1", "s2", "sxv", "sxa", "hand_velocity", "oar_angular_velocity"):
+            m[k] = np.zeros_like(m[k])
+        return m
+
+    def outputs(self, t, y):
+        """Every unit's outputs at (t, y), and the state derivative."""
+        b = self.boat
+        self.evaluations += 1
+        crew = self.crew(t)
+        R, vb, wb = b.hull.boat_velocities(y)
+        if self.oar_forces:
+            oar = b.oars.loads(t, crew["hands"], y[5], wb[0])
+        else:
+            oar = b.oars.loads(t, crew["hands"], y[5], wb[0])
+            oar["force"] = np.zeros(3)
+            oar["moment"] = np.zeros(3)
+        if self.water:
+            if self.buoyancy_only:
+                water = b.hydrodynamics.hydrostatics(y[:3], R)
+                water["resistance"] = 0.0
+            else:
+                water = b.hydrodynamics.loads(y[:3], R, vb, wb)
+            added = b.hydrodynamics.added_mass_global(R)
+        else:
+            water = {"force": np.zeros(3), "moment": np.zeros(3), "resistance": 0.0}
+            added = np.zeros((6, 6))
+        G_dd, w_d = b.hull.accelerations(y, crew, oar["force"], oar["moment"],
+                                         water["force"], water["moment"], added)
+        return {"crew": crew, "oar": oar, "water": water, "rotation": R,
+                "velocity_boat": vb, "angular_velocity_boat": wb,
+                "dydt": b.hull.derivative(y, G_dd, w_d)}
+
+    def __call__(self, t, y):
+        return self.outputs(t, y)["dydt"]
+
+
+def static_moments(boat: Boat, phase=None):
+    """Crew mass moments frozen at a stroke phase, or averaged over a stroke."""
+    if phase is not None:
+        return boat.rowers.moments(phase * boat.period)
+    ts = np.linspace(0.0, boat.period, 256, endpoint=False)
+    ms = [boat.rowers.moments(t) for t in ts]
+    return {"mass": ms[0]["mass"], "s": np.mean([m["s"] for m in ms], axis=0)}
+
+
+def equilibrium(boat: Boat, phase=None):
+    """Heave (Z of G, m) and pitch (rad) at which the boat floats at rest."""
+    hull, hydro = boat.hull, boat.hydrodynamics
+    crew = static_moments(boat, phase)
+    M = hull.mass + crew["mass"]
+    g = -hull.g_vec[2]
+
+    def residual(q):
+        R = rotation_matrix(0.0, q[1], 0.0)
+        hs = hydro.hydrostatics(np.array([0.0, 0.0, q[0]]), R)
+        S = R @ crew["s"]
+        Fz = hs["force"][2] - M * g
+        My = hs["moment"][1] + np.cross(S, hull.g_vec)[1]
+        return [Fz / (M * g), My / (M * g)]
+
+    q, info, ok, msg = fsolve(residual, [-boat.hydrodynamics.shape.centre_z, 0.0],
+                              full_output=True, xtol=1e-13)
+    if ok != 1:
+        raise SimulationDiverged(0.0, f"no hydrostatic equilibrium found ({msg})")
+    return float(q[0]), float(q[1])
+
+
+def initial_state(boat: Boat, speed, phase=None):
+    z, pitch = equilibrium(boat, phase)
+    y = np.zeros(12)
+    y[2], y[4], y[6] = z, pitch, speed
+    return y
+
+
+@dataclass
+class Run:
+    """Result of a reference run: stroke means and the dense solution."""
+    stroke_speeds: list
+    segments: list = field(default_factory=list)   # (t0, t1, OdeSolution)
+    t1: float = 0.0
+    t2: float = 0.0
+    wall_time: float = 0.0
+    evaluations: int = 0
+
+    def state(self, t):
+        """State vector(s) at time(s) t from the dense output."""
+        t = np.atleast_1d(t)
+        out = np.empty((t.size, 12))
+        starts = np.array([s[0] for s in self.segments])
+        idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        for i in np.unique(idx):
+            sel = idx == i
+            out[sel] = self.segments[i][2](t[sel]).T
+        return out
+
+
+def _roll_limit(t, y):
+    return np.pi / 2 - abs(y[5])
+
+
+_roll_limit.terminal = True
+
+
+def simulate(boat: Boat, system: CoupledSystem | None = None, strokes=None, progress=None):
+    """Integrate stroke by stroke to the periodic steady state, then average.
+
+    Returns a Run with t1, t2 the averaging window. ``strokes`` forces a
+    fixed number of strokes (no steady-state search, window = last
+    averaging_strokes). Raises SimulationDiverged.
+    """
+    sim = boat.scenario["simulation"]
+    system = system or CoupledSystem(boat)
+    T, tau = boat.period, boat.drive_time
+    y = initial_state(boat, sim["initial_speed"])
+    run = Run(stroke_speeds=[])
+    start = _time.perf_counter()
+    n_avg = sim["averaging_strokes"]
+    steady_at = None
+    k = 0
+    limit = strokes if strokes is not None else sim["max_strokes"] + n_avg
+    while k < limit:
+        t0 = k * T
+        x0 = y[0]
+        for a, b in ((t0, t0 + tau), (t0 + tau, t0 + T)):
+            sol = solve_ivp(system, (a, b), y, method="DOP853", rtol=sim["rtol"],
+                            atol=sim["atol"], dense_output=True, events=_roll_limit)
+            if sol.status == 1:
+                raise SimulationDiverged(sol.t_events[0][0], "roll passed 90 degrees (capsize)")
+            if sol.status != 0 or not np.all(np.isfinite(sol.y)):
+                bad = _first_bad(sol)
+                raise SimulationDiverged(bad[0], bad[1])
+            run.segments.append((a, b, sol.sol))
+            y = sol.y[:, -1]
+        run.stroke_speeds.append((y[0] - x0) / T)
+        k += 1
+        if progress:
+            progress(k, run.stroke_speeds[-1])
+        if strokes is None and steady_at is None and k >= 4:
+            v = run.stroke_speeds
+            if all(abs(v[-i] - v[-i - 1]) <= sim["steady_tolerance"] * abs(v[-i]) for i in (1, 2, 3)):
+                steady_at = k
+                limit = k + n_avg
+    if strokes is None and steady_at is None:
+        raise SimulationDiverged(k * T, f"no periodic steady state within {sim['max_strokes']} strokes")
+    run.t2 = k * T
+    run.t1 = run.t2 - n_avg * T
+    run.wall_time = _time.perf_counter() - start
+    run.evaluations = system.evaluations
+    return run
+
+
+def _first_bad(sol):
+    names = ["surge", "sway", "heave", "yaw", "pitch", "roll",
+             "surge velocity", "sway velocity", "heave velocity",
+             "angular velocity x", "angular velocity y", "angular velocity z"]
+    finite = np.isfinite(sol.y)
+    if finite.all():
+        return float(sol.t[-1]), f"integrator failed ({sol.message})"
+    j = int(np.argmax(~finite.all(axis=0)))
+    i = int(np.argmax(~finite[:, j]))
+    return float(sol.t[j]), f"{names[i]} is not a number"

@@ -1,0 +1,249 @@
+"""Scenario files: load, validate, override and build the four units.
+
+A scenario is a TOML file (studies/*.toml). Every key is checked against
+SCHEMA: unknown, missing, mistyped and unphysical values raise ScenarioError
+naming the file and the dotted key, before anything runs.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class ScenarioError(Exception):
+    """Bad scenario input: ``file: key: message``."""
+
+    def __init__(self, file, key, message):
+        self.file, self.key, self.message = str(file), key, message
+        super().__init__(f"{file}: {key}: {message}" if key else f"{file}: {message}")
+
+
+@dataclass(frozen=True)
+class Field:
+    kind: str                  # float, int, str, list3, window, choice
+    required: bool = True
+    low: float | None = None   # exclusive lower bound
+    high: float | None = None  # exclusive upper bound
+    choices: tuple = ()
+    allow_equal_low: bool = False
+    allow_equal_high: bool = False
+
+
+F = Field
+POS = dict(low=0.0)
+FRACTION = dict(low=0.0, high=1.0)
+
+SCHEMA = {
+    "boat": {"name": F("str"), "rig": F("choice", choices=("scull", "sweep"))},
+    "hull": {
+        "mass": F("float", **POS), "radii_of_gyration": F("list3", **POS),
+        "length": F("float", **POS), "design_displacement": F("float", **POS),
+        "fullness": F("float", **POS), "centre_z": F("float"), "midship_x": F("float"),
+        "freeboard": F("float", **POS), "stations": F("int", low=9),
+        "fin": {"area": F("float", low=0.0, allow_equal_low=True), "span": F("float", **POS),
+                "x": F("float"), "z": F("float")},
+    },
+    "water": {"density": F("float", **POS), "kinematic_viscosity": F("float", **POS),
+              "gravity": F("float", **POS)},
+    "hydrodynamics": {
+        "form_factor": F("float", low=0.0, allow_equal_low=True),
+        "reference_speed": F("float", **POS),
+        "shape_drag_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "wave_drag_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "drag_scale": F("float", **POS),
+        "heave_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "sway_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "sway_damping_coefficient": F("float", low=0.0, allow_equal_low=True),
+    },
+    "rigging": {
+        "oar_length": F("float", **POS), "inboard": F("float", **POS),
+        "hand_offset": F("float", low=0.0, allow_equal_low=True),
+        "span": F("float", required=False, **POS), "spread": F("float", required=False, **POS),
+        "sweep_hand_gap": F("float", required=False, **POS),
+        "oarlock_height": F("float"), "seat_height": F("float"), "stretcher_drop": F("float"),
+    },
+    "seat": {"*": {"oarlock_x": F("float"),
+                   "side": F("choice", required=False, choices=("port", "starboard")),
+                   "mass": F("float", required=False, **POS),
+                   "fx_max": F("float", required=False, **POS)}},
+    "crew": {"mass": F("float", **POS), "stature": F("float", **POS),
+             "hip_height": F("float"), "sex": F("choice", choices=("female", "male")),
+             "balance_stiffness": F("float", low=0.0, allow_equal_low=True),
+             "balance_damping": F("float", low=0.0, allow_equal_low=True)},
+    "technique": {
+        "cadence": F("float", **POS), "fx_max": F("float", **POS), "fx_min": F("float", high=0.0, allow_equal_high=True),
+        "fz_max": F("float"), "fz_min": F("float"),
+        "peak_fraction": F("float", low=0.35, high=0.65),
+        "drive_time_intercept": F("float", low=0.0, allow_equal_low=True),
+        "drive_time_slope": F("float", low=0.0, allow_equal_low=True),
+        "catch_angle": F("float", low=-89.0, high=0.0), "slide": F("float", **POS),
+        "trunk_angle_catch": F("float", low=-80.0, high=80.0),
+        "trunk_angle_finish": F("float", low=-80.0, high=80.0),
+        "reach_catch": F("float", **POS), "reach_finish": F("float", **POS),
+        "ankle_offset_catch": F("float"),
+        "legs": F("window"), "trunk": F("window"), "arms": F("window"),
+    },
+    "simulation": {
+        "initial_speed": F("float", low=0.0, allow_equal_low=True),
+        "steady_tolerance": F("float", **POS), "max_strokes": F("int", low=2),
+        "averaging_strokes": F("int", low=0), "rtol": F("float", **POS),
+        "atol": F("float", **POS), "output_rate": F("float", **POS),
+    },
+}
+
+
+def load(path):
+    """Read and validate a scenario file; returns the nested dict."""
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(path, None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(path, None, f"not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ScenarioError(path, None, f"cannot read ({exc.strerror})") from None
+    validate(data, path)
+    return data
+
+
+def _spec_for(parts):
+    """The Field (or table dict) for a dotted key's parts, or None."""
+    node = SCHEMA
+    for p in parts:
+        if not isinstance(node, dict):
+            return None
+        node = node.get(p, node.get("*") if "*" in node and p.isdigit() else None)
+        if node is None:
+            return None
+    return node
+
+
+def apply_override(data, key, text, path):
+    """Set dotted ``key`` to the TOML value ``text`` (a bare word is a string)."""
+    parts = key.split(".")
+    spec = _spec_for(parts)
+    if not isinstance(spec, Field):
+        raise ScenarioError(path, key, "--set names no scenario value")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    node = data
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(path, key, "--set names no scenario value")
+    node[parts[-1]] = value
+
+
+def with_overrides(data, overrides, path):
+    """A validated copy of ``data`` with ``key=value`` overrides applied."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        if "=" not in item:
+            raise ScenarioError(path, item, "--set needs key=value")
+        key, text = item.split("=", 1)
+        apply_override(data, key.strip(), text.strip(), path)
+    validate(data, path)
+    return data
+
+
+def validate(data, path):
+    _check_table(data, SCHEMA, path, "")
+    seats = data["seat"]
+    names = sorted(seats, key=lambda s: int(s) if s.isdigit() else -1)
+    if names != [str(i) for i in range(1, len(names) + 1)]:
+        raise ScenarioError(path, "seat", "seats must be numbered 1, 2, ... from the bow")
+    rig = data["boat"]["rig"]
+    r = data["rigging"]
+    for n in names:
+        has_side = "side" in seats[n]
+        if rig == "sweep" and not has_side:
+            raise ScenarioError(path, f"seat.{n}.side", "missing key (a sweep seat needs its side)")
+        if rig == "scull" and has_side:
+            raise ScenarioError(path, f"seat.{n}.side", "unknown key for a sculling boat")
+    need = "span" if rig == "scull" else "spread"
+    if need not in r:
+        raise ScenarioError(path, f"rigging.{need}", "missing key")
+    if rig == "sweep" and "sweep_hand_gap" not in r:
+        raise ScenarioError(path, "rigging.sweep_hand_gap", "missing key")
+    if r["inboard"] >= r["oar_length"]:
+        raise ScenarioError(path, "rigging.inboard",
+                            f"inboard {r['inboard']} m must be shorter than the oar ({r['oar_length']} m)")
+    if r["hand_offset"] >= r["inboard"]:
+        raise ScenarioError(path, "rigging.hand_offset", "the hand must lie between handle end and oarlock")
+    t = data["technique"]
+    period = 60.0 / t["cadence"]
+    tau = t["drive_time_intercept"] + t["drive_time_slope"] * period
+    if tau <= 0.0 or tau >= period:
+        raise ScenarioError(path, "technique.cadence",
+                            f"drive time {tau:.3f} s must lie between 0 and the stroke period {period:.3f} s")
+
+
+def _check_table(table, schema, path, prefix):
+    if not isinstance(table, dict):
+        raise ScenarioError(path, prefix.rstrip("."), "expected a table")
+    for key in table:
+        if key not in schema and not ("*" in schema and key.isdigit()):
+            raise ScenarioError(path, prefix + key, "unknown key")
+    for key, spec in schema.items():
+        if key == "*":
+            for k in table:
+                _check_table(table[k], spec, path, f"{prefix}{k}.")
+            continue
+        full = prefix + key
+        if isinstance(spec, dict):
+            if key not in table:
+                raise ScenarioError(path, full, "missing table")
+            _check_table(table[key], spec, path, full + ".")
+            continue
+        if key not in table:
+            if spec.required:
+                raise ScenarioError(path, full, "missing key")
+            continue
+        table[key] = _check_value(table[key], spec, path, full)
+
+
+def _check_value(v, spec, path, key):
+    def number(x, integer=False):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or (integer and not isinstance(x, int)):
+            raise ScenarioError(path, key, f"expected {'an integer' if integer else 'a number'}, got {x!r}")
+        if not math.isfinite(x):
+            raise ScenarioError(path, key, f"must be finite, got {x!r}")
+        lo_ok = spec.low is None or x > spec.low or (spec.allow_equal_low and x == spec.low)
+        if not lo_ok:
+            raise ScenarioError(path, key, f"must be {'>=' if spec.allow_equal_low else '>'} {spec.low}, got {x!r}")
+        hi_ok = spec.high is None or x < spec.high or (spec.allow_equal_high and x == spec.high)
+        if not hi_ok:
+            raise ScenarioError(path, key, f"must be {'<=' if spec.allow_equal_high else '<'} {spec.high:g}, got {x!r}")
+        return int(x) if integer else float(x)
+
+    if spec.kind == "float":
+        return number(v)
+    if spec.kind == "int":
+        return number(v, integer=True)
+    if spec.kind == "str":
+        if not isinstance(v, str):
+            raise ScenarioError(path, key, f"expected a string, got {v!r}")
+        return v
+    if spec.kind == "choice":
+        if v not in spec.choices:
+            raise ScenarioError(path, key, f"must be one of {', '.join(spec.choices)}, got {v!r}")
+        return v
+    if spec.kind == "list3":
+        if not isinstance(v, list) or len(v) != 3:
+            raise ScenarioError(path, key, f"expected a list of 3 numbers, got {v!r}")
+        return [number(x) for x in v]
+    if spec.kind == "window":
+        if not isinstance(v, list) or len(v) != 4:
+            raise ScenarioError(path, key, f"expected [rise start, rise end, fall start, fall end], got {v!r}")
+        w = [number(x) for x in v]
+        if not (0.0 <= w[0] < w[1] <= 1.0 and 0.0 <= w[2] < w[3] <= 1.0):
+            raise ScenarioError(path, key, "windows need 0 <= start < end <= 1")
+        return w
+    raise AssertionError(spec.kind)
