@@ -133,15 +133,20 @@ class Oars:
 
         t: time (s); hands: hand positions (..., n_oarlocks, 3), boat frame, m;
         roll (rad) and roll_rate (rad/s) for the crew balance.
-        Returns dict: force (..., 3) N and moment (..., 3) N m, boat frame;
+        Returns dict: force (..., 3) N and moment (..., 3) N m, boat frame,
+        the moment including the balance moment (also given alone);
         oarlock_force, blade_force, hand_force (..., n, 3).
         """
         F_o = self.oarlock_forces(t)
         blade, hand = lever_forces(F_o, self.oar_length, self.hand_radius)
         force = blade.sum(axis=-2)
         moment = (cross(self.oarlock_position, F_o) - cross(hands, hand)).sum(axis=-2)
+        balance = self.balance_moment(roll, roll_rate)
+        return {"force": force, "moment": moment + balance, "balance_moment": balance,
+                "oarlock_force": F_o, "blade_force": blade, "hand_force": hand}
+
+    def balance_moment(self, roll, roll_rate):
+        """Crew balance -K_b phi - C_b phi_dot about the boat's X axis (N m, boat frame)."""
         K_b, C_b = self.balance
-        balance = -K_b * np.asarray(roll) - C_b * np.asarray(roll_rate)
-        moment = moment + np.stack(np.broadcast_arrays(balance, 0.0 * balance, 0.0 * balance), axis=-1)
-        return {"force": force, "moment": moment, "oarlock_force": F_o,
-                "blade_force": blade, "hand_force": hand}
+        m = -K_b * np.asarray(roll, dtype=float) - C_b * np.asarray(roll_rate, dtype=float)
+        return np.stack(np.broadcast_arrays(m, 0.0 * m, 0.0 * m), axis=-1)

@@ -245,6 +245,14 @@ class Rowers:
         out["oar_angle_t"] = np.stack(np.broadcast_arrays(*[a.d for _, a in hands_all]), axis=-1)
         return out
 
+    def kink_phases(self):
+        """Stroke phases (fractions of T) where the motion laws' third derivative jumps."""
+        d = float(self.drive_fraction)
+        edges = {0.0, d}
+        for on, off in (self.technique.legs, self.technique.trunk, self.technique.arms):
+            edges |= {on[0] * d, on[1] * d, d + off[0] * (1 - d), d + off[1] * (1 - d)}
+        return sorted(e for e in edges if 0.0 <= e < 1.0)
+
     def mass(self):
         """Total crew mass (kg)."""
         return sum(np.asarray(s.mass, dtype=float) for s in self.seats)

@@ -1,5 +1,5 @@
 """The coupled reference: all four units in one right-hand side, solved by
-scipy's solve_ivp (DOP853) at tight tolerance, stroke by stroke.
+scipy's solve_ivp (RK45 or DOP853) at tight tolerance, stroke by stroke.
 
 It is the truth the co-simulation is measured against. Each stroke is
 integrated in two pieces (drive, recovery) so that no step straddles the
@@ -31,11 +31,14 @@ class CoupledSystem:
 
     Options switch terms off for the exact-answer tests: water (all water
     forces), buoyancy_only (hydrostatics without drag and radiation),
-    oar_forces, gravity, rowers_still (the crew frozen at a stroke phase).
+    oar_forces (the oars' propulsive loads; the crew balance stays), gravity, rowers_still (the crew frozen at a stroke phase),
+    exact_crew (evaluate the motion laws' jets at every call instead of
+    interpolating their periodic table: slower, exactly self-consistent).
     """
 
     def __init__(self, boat: Boat, water=True, oar_forces=True, gravity=True,
-                 buoyancy_only=False, rowers_still=None):
+                 buoyancy_only=False, rowers_still=None, exact_crew=False):
+        self.exact_crew = exact_crew
         self.boat = boat
         self.water, self.oar_forces, self.gravity = water, oar_forces, gravity
         self.buoyancy_only = buoyancy_only
@@ -47,7 +50,7 @@ class CoupledSystem:
     def crew(self, t):
         b = self.boat
         if self.rowers_still is None:
-            return b.rowers.moments(t)
+            return b.rowers.moments(t, exact=self.exact_crew)
         m = b.rowers.moments(self.rowers_still * b.period)
         for k in ("s1", "s2", "sxv", "sxa", "hand_velocity", "oar_angular_velocity"):
             m[k] = np.zeros_like(m[k])
@@ -59,12 +62,10 @@ class CoupledSystem:
         self.evaluations += 1
         crew = self.crew(t)
         R, vb, wb = b.hull.boat_velocities(y)
-        if self.oar_forces:
-            oar = b.oars.loads(t, crew["hands"], y[5], wb[0])
-        else:
-            oar = b.oars.loads(t, crew["hands"], y[5], wb[0])
+        oar = b.oars.loads(t, crew["hands"], y[5], wb[0])
+        if not self.oar_forces:      # the crew still balances the boat
             oar["force"] = np.zeros(3)
-            oar["moment"] = np.zeros(3)
+            oar["moment"] = oar["balance_moment"]
         if self.water:
             if self.buoyancy_only:
                 water = b.hydrodynamics.hydrostatics(y[:3], R)
@@ -132,6 +133,7 @@ class Run:
     t2: float = 0.0
     wall_time: float = 0.0
     evaluations: int = 0
+    steps: int = 0
 
     def state(self, t):
         """State vector(s) at time(s) t from the dense output."""
@@ -162,6 +164,9 @@ def simulate(boat: Boat, system: CoupledSystem | None = None, strokes=None, prog
     sim = boat.scenario["simulation"]
     system = system or CoupledSystem(boat)
     T, tau = boat.period, boat.drive_time
+    # integrate between the kinks of the force curves and motion laws
+    cuts = np.unique(np.concatenate([boat.rowers.kink_phases(), [tau / T, 1.0]]))
+    cuts = cuts[cuts > 0.0]
     y = initial_state(boat, sim["initial_speed"])
     run = Run(stroke_speeds=[])
     start = _time.perf_counter()
@@ -172,8 +177,9 @@ def simulate(boat: Boat, system: CoupledSystem | None = None, strokes=None, prog
     while k < limit:
         t0 = k * T
         x0 = y[0]
-        for a, b in ((t0, t0 + tau), (t0 + tau, t0 + T)):
-            sol = solve_ivp(system, (a, b), y, method="DOP853", rtol=sim["rtol"],
+        edges = np.concatenate([[t0], t0 + T * cuts])
+        for a, b in zip(edges[:-1], edges[1:]):
+            sol = solve_ivp(system, (a, b), y, method=sim["method"], rtol=sim["rtol"],
                             atol=sim["atol"], dense_output=True, events=_roll_limit)
             if sol.status == 1:
                 raise SimulationDiverged(sol.t_events[0][0], "roll passed 90 degrees (capsize)")
@@ -181,6 +187,7 @@ def simulate(boat: Boat, system: CoupledSystem | None = None, strokes=None, prog
                 bad = _first_bad(sol)
                 raise SimulationDiverged(bad[0], bad[1])
             run.segments.append((a, b, sol.sol))
+            run.steps += len(sol.t) - 1
             y = sol.y[:, -1]
         run.stroke_speeds.append((y[0] - x0) / T)
         k += 1

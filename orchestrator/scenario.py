@@ -90,7 +90,8 @@ SCHEMA = {
     "simulation": {
         "initial_speed": F("float", low=0.0, allow_equal_low=True),
         "steady_tolerance": F("float", **POS), "max_strokes": F("int", low=2),
-        "averaging_strokes": F("int", low=0), "rtol": F("float", **POS),
+        "averaging_strokes": F("int", low=0),
+        "method": F("choice", choices=("RK45", "DOP853")), "rtol": F("float", **POS),
         "atol": F("float", **POS), "output_rate": F("float", **POS),
     },
 }

@@ -1,0 +1,90 @@
+"""Write a run's time series (CSV) and figures (PNG) into an output folder."""
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+
+import numpy as np
+
+COLUMNS = [
+    ("time", "s"), ("surge", "m"), ("sway", "m"), ("heave", "m"),
+    ("yaw", "rad"), ("pitch", "rad"), ("roll", "rad"),
+    ("surge_velocity", "m/s"), ("sway_velocity", "m/s"), ("heave_velocity", "m/s"),
+    ("roll_rate", "rad/s"), ("pitch_rate", "rad/s"), ("yaw_rate", "rad/s"),
+]
+
+
+def time_series(system, run, rate):
+    """Sampled states and unit outputs over the whole run at ``rate`` Hz."""
+    t = np.arange(0.0, run.t2, 1.0 / rate)
+    y = run.state(t)
+    rows = []
+    n_oar = system.boat.oars.oarlock_position.shape[0]
+    for ti, yi in zip(t, y):
+        out = system.outputs(ti, yi)
+        wb = out["angular_velocity_boat"]
+        rows.append(np.concatenate([[ti], yi[:9], wb, out["oar"]["oarlock_force"][:, 0],
+                                    out["oar"]["oarlock_force"][:, 2], out["crew"]["oar_angle"],
+                                    [out["water"]["resistance"], out["water"]["wetted_area"]]]))
+    names = [c for c, _ in COLUMNS]
+    units = [u for _, u in COLUMNS]
+    for kind, unit in (("oarlock_force_x", "N"), ("oarlock_force_z", "N"), ("oar_angle", "rad")):
+        names += [f"{kind}_{i + 1}" for i in range(n_oar)]
+        units += [unit] * n_oar
+    names += ["resistance", "wetted_area"]
+    units += ["N", "m^2"]
+    return names, units, np.array(rows)
+
+
+def write_csv(path, names, units, data):
+    """Write atomically: a temporary file renamed into place."""
+    d = os.path.dirname(path) or "."
+    fd, tmp = tempfile.mkstemp(dir=d, suffix=".tmp")
+    with os.fdopen(fd, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([f"{n} [{u}]" for n, u in zip(names, units)])
+        w.writerows(data.tolist())
+    os.replace(tmp, path)
+
+
+def write_plots(folder, names, data, t_from):
+    """surge velocity, heave, pitch, roll and oarlock forces over the last strokes."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    col = {n: i for i, n in enumerate(names)}
+    sel = data[:, 0] >= t_from
+    t = data[sel, 0]
+    panels = [("surge_velocity", "surge velocity [m/s]", 1.0),
+              ("heave", "heave [mm]", 1e3), ("pitch", "pitch [deg]", 180 / np.pi),
+              ("roll", "roll [deg]", 180 / np.pi)]
+    paths = []
+    for key, label, k in panels:
+        fig, ax = plt.subplots(figsize=(7, 3))
+        ax.plot(t, data[sel, col[key]] * k)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        p = os.path.join(folder, f"{key}.png")
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for n in names:
+        if n.startswith("oarlock_force_x_"):
+            ax.plot(t, data[sel, col[n]], label=f"oarlock {n.rsplit('_', 1)[1]} X")
+        if n.startswith("oarlock_force_z_"):
+            ax.plot(t, data[sel, col[n]], "--", label=f"oarlock {n.rsplit('_', 1)[1]} Z")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("oarlock force [N]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    p = os.path.join(folder, "oarlock_forces.png")
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(p)
+    return paths

@@ -1,0 +1,143 @@
+"""Exact answers any correct implementation passes (model.md section 8)."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from components.hull import rotation_matrix
+from components.hull_shape import section_area_integral
+from components.vectors import cross, skew
+from conftest import LW1X, M4, fresh
+from orchestrator import reference
+
+
+def integrate(system, y0, t_end, rtol=1e-9, atol=1e-12, n=60):
+    t = np.linspace(0.0, t_end, n)
+    sol = solve_ivp(system, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=t)
+    assert sol.success
+    return sol.t, sol.y.T
+
+
+def momenta(boat, t, y):
+    """Linear momentum of hull plus crew, and the system centre of mass."""
+    m = boat.rowers.moments(t, exact=True)
+    R = rotation_matrix(y[3], y[4], y[5])
+    G, Gd, w = y[:3], y[6:9], y[9:12]
+    M = boat.hull.mass + m["mass"]
+    S = R @ m["s"]
+    return M * Gd + cross(w, S) + R @ m["s1"], G + S / M
+
+
+def angular_momentum_about_com(boat, t, y):
+    m = boat.rowers.moments(t, exact=True)
+    R = rotation_matrix(y[3], y[4], y[5])
+    Gd, w = y[6:9], y[9:12]
+    M = boat.hull.mass + m["mass"]
+    S = R @ m["s"]
+    J = R @ (np.trace(m["sxx"]) * np.eye(3) - m["sxx"]) @ R.T
+    a = m["sxv"]
+    rel = R @ np.array([a[1, 2] - a[2, 1], a[2, 0] - a[0, 2], a[0, 1] - a[1, 0]])
+    H_G = (R @ boat.hull.inertia @ R.T + J) @ w + cross(S, Gd) + rel  # sum m r x v_k, about G
+    P = M * Gd + cross(w, S) + R @ m["s1"]
+    return H_G - cross(S / M, P)                                       # about the centre of mass
+
+
+@pytest.mark.parametrize("path", [LW1X, M4])
+def test_free_system_conserves_momentum(path):
+    """Water, oar forces and gravity off: the centre of mass of hull plus crew
+    moves uniformly while the rowers move; linear and angular momentum are
+    conserved."""
+    b = fresh(path)
+    system = reference.CoupledSystem(b, water=False, oar_forces=False, gravity=False,
+                                     exact_crew=True)
+    b.oars.balance = (0.0, 0.0)
+    y0 = np.zeros(12)
+    y0[6] = 4.0
+    y0[9:12] = [0.02, -0.01, 0.03]
+    t, Y = integrate(system, y0, 1.2 * b.period, n=25)
+    P0, com0 = momenta(b, t[0], Y[0])
+    H0 = angular_momentum_about_com(b, t[0], Y[0])
+    M = b.hull.mass + b.rowers.mass()
+    for ti, yi in zip(t, Y):
+        P, com = momenta(b, ti, yi)
+        assert np.allclose(P, P0, atol=1e-7 * np.abs(P0).max())
+        assert np.abs(com - com0 - ti * P0 / M).max() < 1e-7     # m, over about 20 m of travel
+        assert np.allclose(angular_momentum_about_com(b, ti, yi), H0, atol=1e-7)
+    # the hull really moves against the crew: its surge velocity swings
+    assert np.ptp(Y[:, 6]) > 0.5
+
+
+def test_balanced_scull_has_no_lateral_motion(lw1x):
+    run = reference.simulate(lw1x, strokes=4)
+    y = run.state(np.linspace(0, run.t2, 400))
+    assert np.abs(y[:, [1, 3, 5, 7, 9, 11]]).max() < 1e-12     # sway, yaw, roll and their rates
+    assert np.ptp(y[:, 4]) > 1e-3                                # while pitch does move
+
+
+@pytest.mark.parametrize("path", [LW1X, M4])
+def test_hydrostatic_equilibrium_at_rest(path):
+    b = fresh(path)
+    system = reference.CoupledSystem(b, oar_forces=False, rowers_still=0.0)
+    y0 = reference.initial_state(b, 0.0, phase=0.0)
+    t, Y = integrate(system, y0, 5.0, n=20)
+    assert np.abs(Y - y0).max() < 1e-9
+    assert np.abs(system(0.0, y0)).max() < 1e-8
+
+
+def energy(boat, system, y):
+    """Kinetic (hull, frozen crew, added mass) + gravity + hydrostatic potential."""
+    m = system.crew(0.0)
+    R = rotation_matrix(y[3], y[4], y[5])
+    M = boat.hull.mass + m["mass"]
+    S = R @ m["s"]
+    J = R @ (np.trace(m["sxx"]) * np.eye(3) - m["sxx"]) @ R.T
+    A = np.zeros((6, 6))
+    A[:3, :3] = M * np.eye(3)
+    A[:3, 3:] = -skew(S)
+    A[3:, :3] = skew(S)
+    A[3:, 3:] = R @ boat.hull.inertia @ R.T + J
+    A += boat.hydrodynamics.added_mass_global(R)
+    v = np.concatenate([y[6:9], y[9:12]])
+    g = -boat.hull.g_vec[2]
+    hd = boat.hydrodynamics
+    depth, _ = hd.strips(y[:3], R)
+    U_b = hd.rho * g * np.sum(section_area_integral(hd.a_s, depth, hd.shape.freeboard) * hd.dx)
+    return 0.5 * v @ A @ v + M * g * (y[2] + S[2] / M) + U_b
+
+
+@pytest.mark.parametrize("added_mass", [False, True])
+def test_no_energy_from_nowhere(added_mass):
+    """Drag, radiation damping and fin off, rowers still: a heave-and-pitch
+    oscillation keeps its energy. Without added mass exactly (to the solver's
+    tolerance); with it, the linear radiation model's added-mass matrix turns
+    with the hull (no Munk terms), so energy wobbles by a small, bounded
+    amount but does not grow."""
+    over = {"hydrodynamics.drag_scale": 1e-300}
+    if not added_mass:
+        over.update({"hydrodynamics.heave_added_mass_coefficient": 0.0,
+                     "hydrodynamics.sway_added_mass_coefficient": 0.0})
+    b = fresh(LW1X, **over)
+    if not added_mass:
+        b.hydrodynamics.added_mass[:] = 0.0
+    system = reference.CoupledSystem(b, oar_forces=False, buoyancy_only=True, rowers_still=0.0)
+    y0 = reference.initial_state(b, 0.0, phase=0.0)
+    y0[2] += 0.02
+    y0[4] += 0.004
+    t, Y = integrate(system, y0, 4.0, n=40)
+    E = np.array([energy(b, system, yi) for yi in Y])
+    E_osc = 0.5 * 10_000 * 0.02 ** 2                     # J, order of the oscillation's energy
+    assert np.ptp(Y[:, 2]) > 0.02                        # it really oscillates
+    if added_mass:
+        assert np.abs(E - E[0]).max() < 1e-3 * E_osc
+        assert abs(np.mean(E[-10:]) - np.mean(E[:10])) < 1e-3 * E_osc
+    else:
+        assert np.abs(E - E[0]).max() < 1e-6 * E_osc
+
+
+def test_lever_relations_hold_in_the_coupled_run(m4):
+    system = reference.CoupledSystem(m4)
+    y = reference.initial_state(m4, 5.5)
+    for t in np.linspace(0.0, m4.period, 11):
+        o = system.outputs(t, y)["oar"]
+        k = (m4.oars.hand_radius / m4.oars.oar_length)[:, None]
+        assert np.allclose(o["blade_force"], k * o["oarlock_force"])
+        assert np.allclose(o["hand_force"], (1 - k) * o["oarlock_force"])

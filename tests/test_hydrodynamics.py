@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+
+from components.hull_shape import section_properties
+from components.hydrodynamics import ittc57_friction, lamb_surge_coefficient
+
+
+def test_semicircle_section_at_its_centre():
+    a = 0.12
+    area, girth, breadth = section_properties(a, 0.0, 0.1)
+    assert area == pytest.approx(np.pi * a * a / 2)
+    assert girth == pytest.approx(np.pi * a)
+    assert breadth == pytest.approx(2 * a)
+    # dry and swamped limits
+    assert section_properties(a, -a - 0.01, 0.1)[0] == 0.0
+    assert section_properties(a, 0.5, 0.1)[0] == pytest.approx(np.pi * a * a / 2 + 2 * a * 0.1)
+
+
+def test_section_area_derivative_is_the_waterline_breadth():
+    a, h, dh = 0.1, np.array([-0.07, -0.02, 0.03]), 1e-6
+    dA = (section_properties(a, h + dh, 0.2)[0] - section_properties(a, h - dh, 0.2)[0]) / (2 * dh)
+    assert np.allclose(dA, section_properties(a, h, 0.2)[2], rtol=1e-6)
+
+
+def test_design_displacement_floats_at_the_section_centres(lw1x):
+    hd = lw1x.hydrodynamics
+    hs = hd.hydrostatics(np.array([0, 0, -hd.shape.centre_z]), np.eye(3))
+    assert hs["volume"] * hd.rho == pytest.approx(74.0, rel=1e-12)
+
+
+def test_radiation_matrices(lw1x, m4):
+    for b in (lw1x, m4):
+        hd = b.hydrodynamics
+        for M in (hd.added_mass, hd.damping):
+            assert np.allclose(M, M.T)
+            assert np.linalg.eigvalsh(M).min() >= -1e-9 * np.abs(M).max()
+        # heave added mass equals the displaced mass (C_33 = 1)
+        disp = hd.hydrostatics(np.array([0, 0, -hd.shape.centre_z]), np.eye(3))["volume"] * hd.rho
+        assert hd.added_mass[2, 2] == pytest.approx(disp, rel=1e-12)
+        assert np.linalg.eigvalsh(hd.added_mass[:3, :3]).min() > 0
+
+
+def test_reference_formulas():
+    assert ittc57_friction(1e7) == pytest.approx(0.075 / 25.0)
+    # Lamb's k1 tends to 0 for a slender spheroid, 0.5 for a sphere
+    assert lamb_surge_coefficient(1.0, 0.999999) == pytest.approx(0.5, rel=1e-3)
+    assert 0 < lamb_surge_coefficient(7.6, 0.216) < 0.01
+
+
+def test_resistance_grows_with_immersion(lw1x):
+    hd = lw1x.hydrodynamics
+    z0 = -hd.shape.centre_z
+    shallow = hd.hydrostatics(np.array([0, 0, z0 + 0.01]), np.eye(3))
+    deep = hd.hydrostatics(np.array([0, 0, z0 - 0.01]), np.eye(3))
+    assert hd.resistance(4.5, deep) > hd.resistance(4.5, shallow) > 0
+    assert hd.resistance(-4.5, deep) == -hd.resistance(4.5, deep)

@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+
+from components.anthropometry import DE_LEVA
+from components.rowers import PARTS
+from conftest import LW1X, M4, fresh
+
+
+@pytest.mark.parametrize("sex", ["female", "male"])
+def test_segment_fractions_sum_to_one(sex):
+    f = DE_LEVA[sex].mass_fractions()
+    assert len(f) == len(PARTS) == 12
+    assert abs(f.sum() - 1.0) < 1e-12
+    raw = DE_LEVA[sex].fractions
+    assert abs(raw["head"] + raw["trunk"] + 2 * sum(raw[k] for k in
+               ("upper_arm", "forearm", "hand", "thigh", "shank", "foot")) - 1.0) < 2e-3
+
+
+def test_moments_are_consistent_time_derivatives(lw1x):
+    r = lw1x.rowers
+    h = 1e-5
+    for t in (0.13, 0.61, 1.37):
+        m, mp, mm = (r.moments(s, exact=True) for s in (t, t + h, t - h))
+        assert np.allclose((mp["s"] - mm["s"]) / (2 * h), m["s1"], atol=1e-5)
+        assert np.allclose((mp["s1"] - mm["s1"]) / (2 * h), m["s2"], atol=1e-4)
+        dsxx = (mp["sxx"] - mm["sxx"]) / (2 * h)
+        assert np.allclose(dsxx, m["sxv"] + m["sxv"].T, atol=1e-5)
+        eps = np.zeros((3, 3, 3))
+        eps[0, 1, 2] = eps[1, 2, 0] = eps[2, 0, 1] = 1
+        eps[0, 2, 1] = eps[2, 1, 0] = eps[1, 0, 2] = -1
+        hrel = lambda q: np.einsum("ijk,jk->i", eps, q["sxv"])   # sum m x x x'
+        assert np.allclose((hrel(mp) - hrel(mm)) / (2 * h), m["sxa"], atol=1e-4)
+
+
+def test_motion_is_periodic_and_mass_is_conserved(m4):
+    r = m4.rowers
+    a, b = r.moments(0.37, exact=True), r.moments(0.37 + 3 * m4.period, exact=True)
+    for k in ("s", "s1", "s2", "sxx", "sxv", "sxa", "hands"):
+        assert np.allclose(a[k], b[k], atol=1e-9)
+    assert r.mass() == pytest.approx(4 * 85.0)
+
+
+def test_table_interpolation_matches_exact_jets(lw1x):
+    r = lw1x.rowers
+    for t in np.linspace(0.01, 1.99, 7):
+        a, b = r.moments(t), r.moments(t, exact=True)
+        for k in ("s", "s1", "s2", "sxx", "sxv", "sxa"):
+            scale = max(np.abs(b[k]).max(), 1.0)
+            assert np.abs(a[k] - b[k]).max() <= 1e-5 * scale, k
+
+
+@pytest.mark.parametrize("path", [LW1X, M4])
+def test_crew_centre_of_mass_travel_is_realistic(path):
+    b = fresh(path)
+    g = np.linspace(0, 1, 400, endpoint=False)
+    x = b.rowers.phase_moments(g)["s"][:, 0] / b.rowers.mass()
+    assert 0.6 <= x.max() - x.min() <= 0.75     # model.md section 2
+
+
+def test_hands_follow_the_handles(lw1x):
+    """Each hand lies on its oar's arc, r_h from the oarlock, at every instant."""
+    r = lw1x.rowers
+    pins = lw1x.oars.oarlock_position
+    for t in np.linspace(0, lw1x.period, 9):
+        m = r.moments(t, exact=True)
+        dist = np.linalg.norm(m["hands"] - pins, axis=-1)
+        assert np.allclose(dist, lw1x.oars.hand_radius, atol=1e-12)
+        angle = np.arcsin((m["hands"][:, 0] - pins[:, 0]) / lw1x.oars.hand_radius)
+        assert np.allclose(angle, m["oar_angle"], atol=1e-12)
+
+
+def test_batch_of_masses_equals_one_by_one():
+    b = fresh(LW1X)
+    seat = b.rowers.seats[0]
+    masses = np.array([55.0, 60.0, 66.0])
+    seat.mass = masses
+    batch = b.rowers.moments(0.77, exact=True)
+    for i, m in enumerate(masses):
+        seat.mass = m
+        one = b.rowers.moments(0.77, exact=True)
+        for k in ("s", "s2", "sxx", "sxa"):
+            assert np.allclose(batch[k][i], one[k], rtol=1e-12, atol=0)
+
+
+def test_unreachable_technique_is_refused():
+    b = fresh(LW1X, **{"technique.reach_catch": 0.9})
+    with pytest.raises(ValueError, match="infeasible"):
+        b.rowers.check_reach()
