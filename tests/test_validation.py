@@ -1,0 +1,34 @@
+"""The paper's two race cases (model.md section 8) and the cycle-mean force balance."""
+import json
+
+import pytest
+
+from conftest import LW1X, M4
+from orchestrator.cli import main
+
+
+@pytest.fixture(scope="module")
+def results():
+    return {}
+
+
+def simulate_json(capsys, path):
+    code = main(["simulate", path, "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("path,paper", [(LW1X, 4.51), (M4, 5.52)])
+def test_race_speed_within_3_percent_of_the_paper(capsys, path, paper):
+    r = simulate_json(capsys, path)
+    for key in ("mean_surge_velocity", "energy_ratio", "race_time_2000m", "t1", "t2",
+                "stop_time", "step_size", "engine", "wall_time"):
+        assert key in r
+    assert r["engine"] == "reference"
+    assert abs(r["mean_surge_velocity"] - paper) <= 0.03 * paper
+    assert r["race_time_2000m"] == pytest.approx(2000.0 / r["mean_surge_velocity"])
+    assert r["t2"] - r["t1"] == pytest.approx(15 * r["stroke_period"])
+    # periodic steady state: mean blade thrust balances mean resistance
+    assert r["mean_blade_thrust"] == pytest.approx(r["mean_resistance"], rel=5e-3)
+    assert 1.0 < r["energy_ratio"] < 20.0
