@@ -59,17 +59,15 @@ def section_properties(a, h, freeboard):
     Works elementwise on arrays.
     """
     a = np.asarray(a, dtype=float)
-    h = np.clip(np.asarray(h, dtype=float), None, freeboard)
-    d = np.clip(a + np.minimum(h, 0.0), 0.0, None)      # immersion of the circular part
-    c = np.clip((a - d) / np.where(a > 0, a, 1.0), -1.0, 1.0)
-    half_b = np.sqrt(np.clip(2.0 * a * d - d * d, 0.0, None))
-    area = a * a * np.arccos(c) - (a - d) * half_b
-    girth = 2.0 * a * np.arccos(c)
-    wall = np.maximum(h, 0.0)
-    area = area + 2.0 * a * wall
-    girth = girth + 2.0 * wall
-    breadth = 2.0 * half_b
-    return area, girth, breadth
+    h = np.minimum(np.asarray(h, dtype=float), freeboard)
+    submerged = np.minimum(h, 0.0)
+    d = np.maximum(a + submerged, 0.0)                  # immersion of the circular part
+    half_b = np.sqrt(np.maximum(d * (2.0 * a - d), 0.0))
+    angle = np.arccos(np.clip(-submerged / a, -1.0, 1.0))   # (a - d) / a, a > 0 at every station
+    wall = h - submerged                                 # max(h, 0): height up the vertical sides
+    area = a * (a * angle + 2.0 * wall) - (a - d) * half_b
+    girth = 2.0 * (a * angle + wall)
+    return area, girth, 2.0 * half_b
 
 
 def section_area_integral(a, h, freeboard):

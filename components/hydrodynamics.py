@@ -114,10 +114,13 @@ class Hydrodynamics:
         return np.einsum("sia,...si,sib->...ab", T, D, T)
 
     def strips(self, position, rotation):
-        """Depth below the surface of each section centre, and global centre offsets."""
-        r = np.swapaxes(rotation @ self.centres.T, -1, -2)              # (..., S, 3)
-        depth = -(np.asarray(position)[..., None, 2] + r[..., 2])
-        return depth, r
+        """Depth below the surface of each section centre, and the centres'
+        global offsets from G: (depth, r_x, r_y), each (..., S)."""
+        R = np.asarray(rotation)
+        x, z = self.x_s, self.shape.centre_z
+        r = [R[..., i, 0, None] * x + R[..., i, 2, None] * z for i in range(3)]
+        depth = -(np.asarray(position)[..., 2, None] + r[2])
+        return depth, r[0], r[1]
 
     def hydrostatics(self, position, rotation):
         """Buoyancy force and moment about G (global) and the wetted areas.
@@ -126,16 +129,18 @@ class Hydrodynamics:
         Returns dict: force, moment (..., 3); volume m^3; wetted_area,
         frontal_area (Gamma_bX), waterplane_area (Gamma_bZ) m^2.
         """
-        depth, r = self.strips(position, rotation)
+        depth, r_x, r_y = self.strips(position, rotation)
         area, girth, breadth = section_properties(self.a_s, depth, self.shape.freeboard)
-        f = self.rho * self.g * area * self.dx                          # (..., S)
-        force = np.stack([0.0 * f.sum(-1), 0.0 * f.sum(-1), f.sum(-1)], -1)
-        moment = np.stack([(r[..., 1] * f).sum(-1), -(r[..., 0] * f).sum(-1), 0.0 * f.sum(-1)], -1)
+        f = (self.rho * self.g * self.dx) * area                        # (..., S)
+        lift = f.sum(-1)
+        zero = 0.0 * lift
+        force = np.stack([zero, zero, lift], -1)
+        moment = np.stack([(r_y * f).sum(-1), -(r_x * f).sum(-1), zero], -1)
         return {"force": force, "moment": moment,
-                "volume": (area * self.dx).sum(-1),
-                "wetted_area": (girth * self.dx).sum(-1),
+                "volume": area @ self.dx,
+                "wetted_area": girth @ self.dx,
                 "frontal_area": area.max(-1),
-                "waterplane_area": (breadth * self.dx).sum(-1)}
+                "waterplane_area": breadth @ self.dx}
 
     def resistance(self, surge_velocity, areas):
         """Resistance R (N, positive against forward motion) at surge velocity u (m/s)."""

@@ -24,4 +24,4 @@ def skew(v):
 
 def matvec(M, v):
     """M v for (..., 3, 3) M and (..., 3) v."""
-    return (M @ np.asarray(v, dtype=float)[..., None])[..., 0]
+    return np.einsum("...ij,...j->...i", M, v)

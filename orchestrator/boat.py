@@ -22,8 +22,8 @@ class Boat:
     rowers: Rowers
     oars: Oars
     hydrodynamics: Hydrodynamics
-    period: float
-    drive_time: float
+    period: object        # s, float or array over samples
+    drive_time: object
 
 
 def section_radius_for(length, fullness, stations, volume):
@@ -51,8 +51,10 @@ def build(sc) -> Boat:
     deg = np.pi / 180.0
     rig, r, c, t = sc["boat"]["rig"], sc["rigging"], sc["crew"], sc["technique"]
     law = (t["drive_time_intercept"], t["drive_time_slope"])
-    period = float(stroke.stroke_period(t["cadence"]))
-    tau = float(stroke.drive_time(period, *law))
+    period = stroke.stroke_period(t["cadence"])       # arrays over samples stay arrays
+    tau = stroke.drive_time(period, *law)
+    if period.ndim == 0:
+        period, tau = float(period), float(tau)
     r_h = r["inboard"] - r["hand_offset"]
     half_span = 0.5 * r["span"] if rig == "scull" else r["spread"]
     masses = seat_values(sc, "mass")

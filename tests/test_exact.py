@@ -99,7 +99,7 @@ def energy(boat, system, y):
     v = np.concatenate([y[6:9], y[9:12]])
     g = -boat.hull.g_vec[2]
     hd = boat.hydrodynamics
-    depth, _ = hd.strips(y[:3], R)
+    depth = hd.strips(y[:3], R)[0]
     U_b = hd.rho * g * np.sum(section_area_integral(hd.a_s, depth, hd.shape.freeboard) * hd.dx)
     return 0.5 * v @ A @ v + M * g * (y[2] + S[2] / M) + U_b
 

@@ -1,0 +1,242 @@
+"""The batched engine: many samples at once, along a leading sample axis.
+
+Studies (model.md section 7) run thousands of boats that differ in a few
+scenario values. This engine builds the four units once with numpy arrays in
+place of those values and advances every sample together with the classical
+fourth-order Runge-Kutta scheme on the coupled right-hand side of
+reference.CoupledSystem (the same component classes, the same coupling),
+N steps a stroke. Each sample's steps are laid between the kinks of its force
+curves and motion laws (stroke_nodes), so no step straddles one and the
+scheme keeps its fourth order. The crew's prescribed motion and the oarlock
+force curves repeat every stroke, so their values at the 2N stage phases of a
+stroke are computed once (exactly, from the jets) and reused every stroke.
+
+A sample run alone and inside a batch follows the same arithmetic, so the
+results agree to rounding (tested at 1e-9).
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from components.hull import rotation_matrix
+from components.vectors import matvec
+from . import boat as boat_mod
+from .reference import equilibrium
+from .scenario import _spec_for
+
+
+@dataclass
+class BatchResult:
+    """Per-sample results; failed samples carry a reason and NaN metrics."""
+    mean_surge_velocity: np.ndarray
+    energy_ratio: np.ndarray
+    stroke_speeds: np.ndarray          # (n, strokes) stroke-mean surge velocities
+    failure: list                      # None or a reason per sample
+
+    @property
+    def ok(self):
+        return np.array([f is None for f in self.failure])
+
+
+def set_dotted(data, key, value):
+    node = data
+    parts = key.split(".")
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+    node[parts[-1]] = value
+
+
+def build_batch(scenario, values):
+    """Units whose varied values are arrays: ``values`` maps dotted keys to (n,) arrays."""
+    sc = copy.deepcopy(scenario)
+    for key, v in values.items():
+        set_dotted(sc, key, np.asarray(v, dtype=float))
+    return boat_mod.build(sc)
+
+
+class BatchEngine:
+    """Fixed-step RK4 over a batch of samples of one scenario.
+
+    steps_per_stroke N; transient strokes before the averaging window; the
+    window holds the scenario's averaging_strokes. Samples whose stroke-mean
+    speeds still change by more than steady_tolerance between the last three
+    transient strokes are failed as 'no periodic steady state'.
+    """
+
+    def __init__(self, scenario, values, steps_per_stroke=100, transient_strokes=12):
+        self.scenario = scenario
+        self.values = {k: np.atleast_1d(np.asarray(v, dtype=float)) for k, v in values.items()}
+        self.n = len(next(iter(self.values.values()))) if self.values else 1
+        if not self.values:
+            self.values = {"technique.cadence": np.full(1, scenario["technique"]["cadence"])}
+        self.boat = build_batch(scenario, self.values)
+        self.N = steps_per_stroke
+        self.transient = transient_strokes
+        self.period = np.broadcast_to(np.asarray(self.boat.period, dtype=float), (self.n,)).copy()
+        self._tabulate()
+
+    # ------------------------------------------------------------ tables
+    def _tabulate(self):
+        """Crew moments and oarlock forces at the 2N stage phases of a stroke."""
+        b = self.boat
+        T = self.period
+        d = np.broadcast_to(np.asarray(b.rowers.drive_fraction, dtype=float), (self.n,))
+        self.nodes = stroke_nodes(d, b.rowers.technique, self.N)            # (n, N + 1)
+        mids = 0.5 * (self.nodes[:, :-1] + self.nodes[:, 1:])
+        phases = np.empty((2 * self.N, self.n))
+        phases[0::2] = self.nodes[:, :-1].T
+        phases[1::2] = mids.T
+        self.step_fraction = np.diff(self.nodes, axis=1)                     # (n, N)
+        p = b.rowers.phase_moments(phases)
+        from components.rowers import scale_to_time
+        crew = scale_to_time(p, T, b.rowers.mass())
+        n = self.n
+        self.crew = {k: np.broadcast_to(v, (2 * self.N, n) + np.shape(v)[2:]).copy()
+                     if np.ndim(v) >= 2 else np.broadcast_to(v, (n,)).copy()
+                     for k, v in crew.items() if k != "mass"}
+        self.crew_mass = np.broadcast_to(np.asarray(crew["mass"], dtype=float), (n,)).copy()
+        t_stage = phases * T[None, :]                                       # (2N, n)
+        self.oarlock = np.broadcast_to(b.oars.oarlock_forces(t_stage),
+                                       (2 * self.N, n) + b.oars.oarlock_position.shape).copy()
+        k = (b.oars.hand_radius / b.oars.oar_length)[:, None]
+        self.blade = k * self.oarlock
+        self.hand = (1.0 - k) * self.oarlock
+        self.oar_force = self.blade.sum(axis=-2)
+        from components.vectors import cross
+        self.oar_moment = (cross(b.oars.oarlock_position, self.oarlock)
+                           - cross(self.crew["hands"], self.hand)).sum(axis=-2)
+
+    def _crew_at(self, j):
+        out = {k: v[j] for k, v in self.crew.items()}
+        out["mass"] = self.crew_mass
+        return out
+
+    # ------------------------------------------------------------- physics
+    def rhs(self, j, y):
+        """dy/dt at stage phase index j (0..2N-1) for states y (n, 12)."""
+        b = self.boat
+        crew = self._crew_at(j)
+        R, vb, wb = b.hull.boat_velocities(y)
+        balance = b.oars.balance_moment(y[:, 5], wb[:, 0])
+        water = b.hydrodynamics.loads(y[:, :3], R, vb, wb)
+        added = b.hydrodynamics.added_mass_global(R)
+        G_dd, w_d = b.hull.accelerations(y, crew, self.oar_force[j], self.oar_moment[j] + balance,
+                                         water["force"], water["moment"], added)
+        return b.hull.derivative(y, G_dd, w_d)
+
+    def initial_state(self):
+        """Hydrostatic equilibrium of each sample's mean crew, at the initial speed."""
+        y = np.zeros((self.n, 12))
+        z, pitch = np.empty(self.n), np.empty(self.n)
+        for i in range(self.n) if self._needs_per_sample_equilibrium() else [0]:
+            zi, pi_ = equilibrium(self._sample_boat(i))
+            z[i], pitch[i] = zi, pi_
+        if not self._needs_per_sample_equilibrium():
+            z[:], pitch[:] = z[0], pitch[0]
+        y[:, 2], y[:, 4] = z, pitch
+        y[:, 6] = self.scenario["simulation"]["initial_speed"]
+        return y
+
+    def _needs_per_sample_equilibrium(self):
+        return any(k.endswith("mass") or k.startswith("hull.") or k.startswith("rigging.")
+                   or k.startswith("seat.") and k.endswith("oarlock_x") for k in self.values)
+
+    def _sample_boat(self, i):
+        return build_batch(self.scenario, {k: v[i] for k, v in self.values.items()})
+
+    # ---------------------------------------------------------------- run
+    def run(self, progress=None):
+        """Integrate every sample; returns a BatchResult."""
+        sim = self.scenario["simulation"]
+        n, N = self.n, self.N
+        n_avg = sim["averaging_strokes"]
+        strokes = self.transient + n_avg
+        steps = self.step_fraction * self.period[:, None]                  # (n, N) s
+        y = self.initial_state()
+        failure = [None] * n
+        alive = np.ones(n, dtype=bool)
+        speeds = np.full((n, strokes), np.nan)
+        trans_sq = np.zeros((n, 3))
+        trans_sum = np.zeros((n, 3))
+        rot_sq = np.zeros((n, 3))
+        r_g = np.asarray(self.boat.hull.radii_of_gyration)
+        x_window_start = None
+        samples = 0
+        for k in range(strokes):
+            x0 = y[:, 0].copy()
+            for i in range(N):
+                j = 2 * i
+                h = steps[:, i:i + 1]
+                k1 = self.rhs(j, y)
+                k2 = self.rhs(j + 1, y + 0.5 * h * k1)
+                k3 = self.rhs(j + 1, y + 0.5 * h * k2)
+                k4 = self.rhs((j + 2) % (2 * N), y + h * k3)
+                y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                bad = alive & ~(np.isfinite(y).all(axis=1) & (np.abs(y[:, 5]) < np.pi / 2))
+                if bad.any():
+                    for s in np.flatnonzero(bad):
+                        what = ("roll passed 90 degrees (capsize)" if np.isfinite(y[s]).all()
+                                else "state is not a number")
+                        t_fail = (k + self.nodes[s, i + 1]) * self.period[s]
+                        failure[s] = f"diverged at t = {t_fail:.3f} s: {what}"
+                    alive &= ~bad
+                    y[~alive] = np.where(np.isfinite(y[~alive]), y[~alive], 0.0)
+                    y[~alive, 5] = 0.0
+                if k >= self.transient:
+                    Gd = y[:, 6:9]
+                    R = rotation_matrix(y[:, 3], y[:, 4], y[:, 5])
+                    w_b = matvec(np.swapaxes(R, -1, -2), y[:, 9:12])
+                    trans_sum += h * Gd
+                    trans_sq += h * Gd ** 2
+                    rot_sq += h * (r_g * w_b) ** 2
+                    samples += h
+            speeds[:, k] = (y[:, 0] - x0) / self.period
+            if k == self.transient - 1:
+                x_window_start = y[:, 0].copy()
+            if progress:
+                progress(k + 1, strokes)
+        V_X = (y[:, 0] - x_window_start) / (n_avg * self.period)
+        mean = trans_sum / samples
+        trans = np.sqrt(np.maximum(trans_sq / samples - mean ** 2, 0.0))
+        rot = np.sqrt(rot_sq / samples)
+        eta = V_X / (trans.sum(axis=1) + rot.sum(axis=1))
+        tol = sim["steady_tolerance"]
+        last = speeds[:, self.transient - 4:self.transient]
+        change = np.abs(np.diff(last, axis=1)).max(axis=1) / np.abs(last[:, -1])
+        for s in range(n):
+            if failure[s] is None and not change[s] <= tol:
+                failure[s] = (f"no periodic steady state after {self.transient} strokes "
+                              f"(stroke speeds still change by {change[s]:.1e})")
+        V_X = np.where([f is None for f in failure], V_X, np.nan)
+        eta = np.where([f is None for f in failure], eta, np.nan)
+        return BatchResult(V_X, eta, speeds, failure)
+
+
+def stroke_nodes(drive_fraction, technique, N):
+    """Step nodes over one stroke (phases 0..1, shape (n, N + 1)) for each sample.
+
+    The stroke is cut at the catch, the end of the drive and every edge of the
+    legs, trunk and arms windows (where accelerations have kinks); the N steps
+    are shared among the pieces in proportion to their length (at least one
+    each), uniform within a piece.
+    """
+    d = np.atleast_1d(np.asarray(drive_fraction, dtype=float))
+    cuts = [np.zeros_like(d), d, np.ones_like(d)]
+    for on, off in (technique.legs, technique.trunk, technique.arms):
+        cuts += [on[0] * d, on[1] * d, d + off[0] * (1 - d), d + off[1] * (1 - d)]
+    nodes = np.empty((d.size, N + 1))
+    for s in range(d.size):
+        c = np.unique(np.round(np.array([x[s] for x in cuts]), 14))
+        lengths = np.diff(c)
+        counts = np.maximum(1, np.floor(lengths * N).astype(int))
+        while counts.sum() > N:
+            counts[np.argmax(counts)] -= 1
+        while counts.sum() < N:
+            counts[np.argmax(lengths / counts)] += 1
+        pieces = [np.linspace(a, b, m, endpoint=False) for a, b, m in zip(c[:-1], c[1:], counts)]
+        nodes[s, :-1] = np.concatenate(pieces)
+        nodes[s, -1] = 1.0
+    return nodes
