@@ -24,7 +24,6 @@ import numpy as np
 from components.hull import rotation_matrix
 from components.vectors import matvec
 from . import boat as boat_mod
-from .reference import equilibrium
 from .scenario import _spec_for
 
 
@@ -128,24 +127,14 @@ class BatchEngine:
         return b.hull.derivative(y, G_dd, w_d)
 
     def initial_state(self):
-        """Hydrostatic equilibrium of each sample's mean crew, at the initial speed."""
+        """Each sample at the hydrostatic equilibrium of its stroke-mean crew, at the initial speed."""
+        w = self.step_fraction.T[..., None]                        # (N, n, 1) weights of the nodes
+        s_mean = (self.crew["s"][0::2] * w).sum(axis=0)             # (n, 3)
+        z, pitch = equilibrium_batch(self.boat, s_mean, self.crew_mass)
         y = np.zeros((self.n, 12))
-        z, pitch = np.empty(self.n), np.empty(self.n)
-        for i in range(self.n) if self._needs_per_sample_equilibrium() else [0]:
-            zi, pi_ = equilibrium(self._sample_boat(i))
-            z[i], pitch[i] = zi, pi_
-        if not self._needs_per_sample_equilibrium():
-            z[:], pitch[:] = z[0], pitch[0]
         y[:, 2], y[:, 4] = z, pitch
         y[:, 6] = self.scenario["simulation"]["initial_speed"]
         return y
-
-    def _needs_per_sample_equilibrium(self):
-        return any(k.endswith("mass") or k.startswith("hull.") or k.startswith("rigging.")
-                   or k.startswith("seat.") and k.endswith("oarlock_x") for k in self.values)
-
-    def _sample_boat(self, i):
-        return build_batch(self.scenario, {k: v[i] for k, v in self.values.items()})
 
     # ---------------------------------------------------------------- run
     def run(self, progress=None):
@@ -240,3 +229,36 @@ def stroke_nodes(drive_fraction, technique, N):
         nodes[s, :-1] = np.concatenate(pieces)
         nodes[s, -1] = 1.0
     return nodes
+
+
+def equilibrium_batch(boat, s_mean, crew_mass, tol=1e-13, max_iterations=50):
+    """Heave (Z of G) and pitch at rest for every sample, by Newton's method.
+
+    s_mean (n, 3): the crew's first mass moment (boat frame); crew_mass (n,).
+    The same balance as reference.equilibrium (vertical force and pitch
+    moment), solved for all samples at once.
+    """
+    hull, hydro = boat.hull, boat.hydrodynamics
+    M = hull.mass + crew_mass
+    Mg = M * (-hull.g_vec[2])
+    n = len(crew_mass)
+    q = np.zeros((n, 2))
+    q[:, 0] = -hydro.shape.centre_z
+
+    def residual(q):
+        R = rotation_matrix(0.0 * q[:, 1], q[:, 1], 0.0 * q[:, 1])
+        G = np.stack([0.0 * q[:, 0], 0.0 * q[:, 0], q[:, 0]], -1)
+        hs = hydro.hydrostatics(G, R)
+        S = matvec(R, s_mean)
+        gravity_pitch = S[:, 2] * hull.g_vec[0] - S[:, 0] * hull.g_vec[2]   # (S x g)_y
+        return np.stack([(hs["force"][:, 2] - Mg) / Mg, (hs["moment"][:, 1] + gravity_pitch) / Mg], -1)
+
+    for _ in range(max_iterations):
+        r = residual(q)
+        if np.abs(r).max() < tol:
+            break
+        eps = 1e-7
+        J = np.stack([(residual(q + [eps, 0.0]) - r) / eps,
+                      (residual(q + [0.0, eps]) - r) / eps], -1)          # (n, 2, 2)
+        q = q - np.linalg.solve(J, r[..., None])[..., 0]
+    return q[:, 0], q[:, 1]

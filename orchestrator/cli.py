@@ -2,6 +2,8 @@
 
     rowsim simulate SCENARIO [--json] [--out DIR] [--set key=value ...]
     rowsim calibrate SCENARIO --target V_X [--set key=value ...]
+    rowsim study STUDY [--out DIR] [--json] [--workers N]
+    rowsim study --report-only DIR
 
 Bad input: one line on stderr naming the file and the key, exit status 2.
 A diverging simulation: exit status 1 with when and which quantity.
@@ -47,7 +49,44 @@ def _parser():
     c.add_argument("scenario")
     c.add_argument("--target", type=float, required=True, help="target V_X, m/s")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    st = sub.add_parser("study", help="sample, simulate, fit polynomial chaos and report")
+    st.add_argument("study", nargs="?", help="study file (TOML), e.g. studies/lw1x_paper.toml")
+    st.add_argument("--out", help="study folder (default runs/STUDYNAME); rerun to resume")
+    st.add_argument("--json", action="store_true", help="print summary.json on stdout")
+    st.add_argument("--workers", type=int, help="processes (default: one per core)")
+    st.add_argument("--report-only", metavar="DIR", help="rebuild the report of a finished study")
     return p
+
+
+def cmd_study(args):
+    from . import study
+    if args.report_only:
+        path, summary = study.report_only(args.report_only)
+        print(json.dumps(summary, indent=2) if args.json else f"report rebuilt: {path}")
+        return 0
+    if not args.study:
+        raise UsageError("study: give a study file or --report-only DIR")
+    try:
+        summary, folder = study.run_study(args.study, args.out, args.workers)
+    except KeyboardInterrupt:
+        print("rowsim: interrupted; finished samples are saved, run the same command again to resume",
+              file=sys.stderr)
+        return 130
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for out, e in summary["outputs"].items():
+            print(f"{out}: mean {e['mean']:.5g} {e['unit']}, std {e['std']:.3g}, order {e['order']} "
+                  f"(LOO error {e['error']:.2e})")
+            for n, v in e["sensitivities"].items():
+                print(f"    d/d {n}: {v:+.4g} {e['sensitivity_units'][n]}")
+        print(f"{summary['samples']} samples, {summary['failed']} failed, "
+              f"{summary['wall_time']:.1f} s; report in {folder}/report.md")
+    if summary["failed"] > 0.01 * summary["samples"]:
+        print(f"rowsim: {summary['failed']} of {summary['samples']} samples failed (more than 1 %)",
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 def load_boat(path, overrides):
@@ -171,7 +210,8 @@ def cmd_calibrate(args):
 def main(argv=None):
     try:
         args = _parser().parse_args(argv)
-        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate}[args.command](args)
+        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate,
+                "study": cmd_study}[args.command](args)
     except UsageError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2

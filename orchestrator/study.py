@@ -1,0 +1,434 @@
+"""The study runner: sample the uncertain inputs, run every boat, fit
+polynomial chaos expansions and report what each input is worth (model.md
+section 7).
+
+Pieces, each small: ``load_study`` (validation), ``Store`` (the SQLite
+record of every sample), ``run_samples`` (chunks through the batched engine in
+a process pool, streamed into the store), ``analyse`` (expansions, choice of
+order, sensitivities, Sobol indices, equivalences) and ``report`` (figures
+and Markdown).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import sqlite3
+import sys
+import time
+import tomllib
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+import numpy as np
+
+from . import scenario as scenario_mod
+from .scenario import Field, ScenarioError
+
+OUTPUTS = ("mean_surge_velocity", "energy_ratio")
+OUTPUT_UNITS = {"mean_surge_velocity": "m/s", "energy_ratio": "-"}
+SAMPLERS = ("monte-carlo", "latin-hypercube", "sobol", "halton")
+DISTRIBUTIONS = ("normal", "uniform")
+STUDY_KEYS = {"scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs",
+              "point", "engine"}
+INPUT_KEYS = {"name", "key", "distribution", "mean", "std", "unit"}
+ENGINE_DEFAULTS = {"steps_per_stroke": 50, "transient_strokes": 12, "chunk": 200}
+# scenario values the batched engine takes as arrays over samples
+BATCHABLE = ("technique.cadence", "technique.fx_max", "technique.fz_max", "technique.fx_min",
+             "technique.fz_min", "crew.mass")
+
+
+class StudyInterrupted(Exception):
+    pass
+
+
+# ------------------------------------------------------------------ loading
+
+def load_study(path):
+    """Read and validate a study file; returns a dict with the scenario loaded.
+
+    Every problem raises ScenarioError(path, key, message) before any sample runs.
+    """
+    try:
+        with open(path, "rb") as fh:
+            st = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(path, None, "no such file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(path, None, f"not valid TOML ({exc})") from None
+    for key in st:
+        if key not in STUDY_KEYS:
+            raise ScenarioError(path, key, "unknown key")
+    for key in ("scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs"):
+        if key not in st:
+            raise ScenarioError(path, key, "missing key")
+
+    def need(cond, key, msg):
+        if not cond:
+            raise ScenarioError(path, key, msg)
+
+    need(isinstance(st["scenario"], str), "scenario", "expected a file name")
+    need(st["sampler"] in SAMPLERS, "sampler", f"must be one of {', '.join(SAMPLERS)}, got {st['sampler']!r}")
+    need(_is_int(st["samples"]) and st["samples"] > 0, "samples", "expected a positive integer")
+    need(_is_int(st["seed"]), "seed", "expected an integer")
+    need(isinstance(st["outputs"], list) and st["outputs"] and all(o in OUTPUTS for o in st["outputs"]),
+         "outputs", f"expected a list drawn from {', '.join(OUTPUTS)}")
+    need(isinstance(st["orders"], list) and st["orders"] and all(_is_int(p) and p >= 1 for p in st["orders"]),
+         "orders", "expected a list of total degrees >= 1")
+    need(isinstance(st["inputs"], list) and st["inputs"], "inputs", "expected [[inputs]] tables")
+    engine = dict(ENGINE_DEFAULTS)
+    for k, v in st.get("engine", {}).items():
+        need(k in ENGINE_DEFAULTS, f"engine.{k}", "unknown key")
+        need(_is_int(v) and v >= (4 if k == "transient_strokes" else 1), f"engine.{k}", "expected a positive integer")
+        engine[k] = v
+    st["engine"] = engine
+    base = os.path.dirname(os.path.abspath(path))
+    st["scenario_path"] = os.path.join(base, st["scenario"])
+    try:
+        sc = scenario_mod.load(st["scenario_path"])
+    except ScenarioError as exc:
+        raise ScenarioError(path, "scenario", str(exc)) from None
+    names = set()
+    for i, inp in enumerate(st["inputs"]):
+        where = f"inputs[{i}]"
+        need(isinstance(inp, dict), where, "expected a table")
+        for k in inp:
+            need(k in INPUT_KEYS, f"{where}.{k}", "unknown key")
+        for k in ("name", "key", "distribution", "mean", "std", "unit"):
+            need(k in inp, f"{where}.{k}", "missing key")
+        need(isinstance(inp["name"], str) and inp["name"] not in names, f"{where}.name", "expected a unique name")
+        names.add(inp["name"])
+        need(inp["distribution"] in DISTRIBUTIONS, f"{where}.distribution",
+             f"must be one of {', '.join(DISTRIBUTIONS)}, got {inp['distribution']!r}")
+        for k in ("mean", "std"):
+            need(_is_number(inp[k]), f"{where}.{k}", f"expected a number, got {inp[k]!r}")
+        need(inp["std"] > 0, f"{where}.std", f"must be > 0, got {inp['std']!r}")
+        spec = scenario_mod._spec_for(str(inp["key"]).split("."))
+        need(isinstance(spec, Field) and spec.kind == "float", f"{where}.key",
+             f"{inp['key']!r} names no numeric scenario value")
+        try:
+            scenario_mod.with_overrides(sc, [f"{inp['key']}={inp['mean']}"], st["scenario_path"])
+        except ScenarioError as exc:
+            raise ScenarioError(path, f"{where}.key", exc.message if exc.key == inp["key"] else str(exc)) from None
+        if inp["key"].startswith("seat."):
+            need(inp["key"].split(".")[1] in sc["seat"], f"{where}.key",
+                 f"the boat has no seat {inp['key'].split('.')[1]}")
+    point = st.get("point", {})
+    need(isinstance(point, dict), "point", "expected a table of input name = value")
+    for k, v in point.items():
+        need(k in names, f"point.{k}", "names no input")
+        need(_is_number(v), f"point.{k}", "expected a number")
+    from .pce import n_terms
+    biggest = max(st["orders"])
+    terms = n_terms(len(st["inputs"]), biggest)
+    need(st["samples"] > terms, "samples",
+         f"{st['samples']} samples cannot fit an order-{biggest} expansion of {terms} terms")
+    st["scenario_data"] = sc
+    st["path"] = str(path)
+    return st
+
+
+def _is_int(v):
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def distributions(st):
+    return [(i["distribution"], float(i["mean"]), float(i["std"])) for i in st["inputs"]]
+
+
+def study_fingerprint(st):
+    """Hash of everything that determines the samples and their results."""
+    with open(st["path"], "rb") as fh:
+        study_bytes = fh.read()
+    with open(st["scenario_path"], "rb") as fh:
+        scenario_bytes = fh.read()
+    return hashlib.sha256(study_bytes + b"\0" + scenario_bytes).hexdigest()
+
+
+# ------------------------------------------------------------------ storage
+
+class Store:
+    """Every sample's inputs, outputs, status and error text in SQLite (DIR/study.sqlite).
+
+    Written in one transaction per finished chunk, so an interrupted study
+    (Ctrl-C, kill -9, power cut) keeps every finished sample and resumes.
+    """
+
+    def __init__(self, folder, fingerprint, study_path):
+        os.makedirs(folder, exist_ok=True)
+        self.path = os.path.join(folder, "study.sqlite")
+        self.db = sqlite3.connect(self.path)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.execute("PRAGMA synchronous=FULL")
+        with self.db:
+            self.db.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+            self.db.execute("CREATE TABLE IF NOT EXISTS samples (id INTEGER PRIMARY KEY, "
+                            "inputs TEXT NOT NULL, status TEXT NOT NULL, "
+                            "mean_surge_velocity REAL, energy_ratio REAL, error TEXT)")
+            row = self.db.execute("SELECT value FROM meta WHERE key='fingerprint'").fetchone()
+            if row is None:
+                self.db.execute("INSERT INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
+            elif row[0] != fingerprint:
+                self.db.close()
+                raise ScenarioError(study_path, None,
+                                    f"{folder} holds results of a different study (the study or "
+                                    "scenario file changed since); use another --out")
+
+    def done(self):
+        return {r[0] for r in self.db.execute("SELECT id FROM samples")}
+
+    def write(self, ids, inputs, v, eta, failures):
+        with self.db:
+            self.db.executemany(
+                "INSERT OR REPLACE INTO samples VALUES (?, ?, ?, ?, ?, ?)",
+                [(int(i), json.dumps(list(map(float, x))), "ok" if f is None else "failed",
+                  None if f else float(a), None if f else float(b), f)
+                 for i, x, a, b, f in zip(ids, inputs, v, eta, failures)])
+
+    def results(self):
+        rows = self.db.execute("SELECT id, inputs, status, mean_surge_velocity, energy_ratio, error "
+                               "FROM samples ORDER BY id").fetchall()
+        return rows
+
+    def close(self):
+        self.db.close()
+
+
+# ------------------------------------------------------------------ running
+
+def evaluate_chunk(scenario, keys, x, engine):
+    """Run one chunk of samples (x: (n, len(keys)) physical inputs) in the batched engine.
+
+    Values the engine takes as arrays run together; any other key runs each
+    sample in a batch of one. Returns (V_X, eta, failures).
+    """
+    from .batch import BatchEngine
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    valid, failures = _validate_samples(scenario, keys, x)
+    v, eta = np.full(n, np.nan), np.full(n, np.nan)
+    idx = np.flatnonzero(valid)
+    if idx.size == 0:
+        return v, eta, failures
+    batchable = all(k in BATCHABLE or (k.startswith("seat.") and k.rsplit(".", 1)[1] in ("mass", "fx_max"))
+                    for k in keys)
+    groups = [idx] if batchable else [np.array([i]) for i in idx]
+    for g in groups:
+        e = BatchEngine(scenario, {k: x[g, j] for j, k in enumerate(keys)},
+                        steps_per_stroke=engine["steps_per_stroke"],
+                        transient_strokes=engine["transient_strokes"])
+        r = e.run()
+        v[g], eta[g] = r.mean_surge_velocity, r.energy_ratio
+        for gi, f in zip(g, r.failure):
+            failures[gi] = f
+    return v, eta, failures
+
+
+def _validate_samples(scenario, keys, x):
+    """Per-sample scenario validation (a sample may fall outside the physical range)."""
+    failures = [None] * x.shape[0]
+    valid = np.ones(x.shape[0], dtype=bool)
+    for s in range(x.shape[0]):
+        try:
+            scenario_mod.with_overrides(scenario, [f"{k}={x[s, j]!r}" for j, k in enumerate(keys)],
+                                        "sample")
+        except ScenarioError as exc:
+            failures[s] = f"unphysical input: {exc.key}: {exc.message}"
+            valid[s] = False
+    return valid, failures
+
+
+def run_samples(st, store, workers=None, progress=None):
+    """Evaluate every sample not yet in the store, in chunks, streaming results in."""
+    from .sampling import sample
+    n = st["samples"]
+    xi, x = sample(distributions(st), n, st["sampler"], st["seed"])
+    keys = [i["key"] for i in st["inputs"]]
+    todo = [i for i in range(n) if i not in store.done()]
+    chunk = st["engine"]["chunk"]
+    chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+    finished = n - len(todo)
+    if progress:
+        progress(finished, n)
+    if not chunks:
+        return
+    workers = workers or min(os.cpu_count() or 1, len(chunks))
+    if workers == 1:
+        for c in chunks:
+            v, eta, f = evaluate_chunk(st["scenario_data"], keys, x[c], st["engine"])
+            store.write(c, x[c], v, eta, f)
+            finished += len(c)
+            if progress:
+                progress(finished, n)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(evaluate_chunk, st["scenario_data"], keys, x[c], st["engine"]): c
+                   for c in chunks}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    c = pending.pop(fut)
+                    v, eta, f = fut.result()
+                    store.write(c, x[c], v, eta, f)
+                    finished += len(c)
+                    if progress:
+                        progress(finished, n)
+        except KeyboardInterrupt:
+            for fut in pending:
+                fut.cancel()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+
+
+class ProgressBar:
+    """samples done, rate, time left, on stderr."""
+
+    def __init__(self, stream=sys.stderr, width=30):
+        self.stream, self.width = stream, width
+        self.start = time.perf_counter()
+        self.first = None
+        self.last_line = 0.0
+        self.tty = stream.isatty()
+
+    def __call__(self, done, total):
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (done, now)
+            return self._draw(done, total, None, None)
+        d0, t0 = self.first
+        rate = (done - d0) / max(now - t0, 1e-9)
+        left = (total - done) / rate if rate > 0 else None
+        if self.tty or done == total or now - self.last_line > 10.0:
+            self._draw(done, total, rate, left)
+            self.last_line = now
+
+    def _draw(self, done, total, rate, left):
+        k = int(self.width * done / total) if total else self.width
+        bar = "#" * k + "." * (self.width - k)
+        r = f"{rate:7.1f} samples/s" if rate else "      - samples/s"
+        l = f"{left:6.0f} s left" if left is not None else "     - s left"
+        end = "\r" if self.tty and done < total else "\n"
+        self.stream.write(f"[{bar}] {done}/{total} samples {r} {l}{end}")
+        self.stream.flush()
+
+
+# ------------------------------------------------------------------ analysis
+
+def analyse(st, rows):
+    """Fit every order of every output; summary dict and the expansions."""
+    from . import pce
+    names = [i["name"] for i in st["inputs"]]
+    ok = [r for r in rows if r[2] == "ok"]
+    x = np.array([json.loads(r[1]) for r in ok])
+    dist = distributions(st)
+    point = np.array([st.get("point", {}).get(i["name"], i["mean"]) for i in st["inputs"]], dtype=float)
+    summary = {"samples": len(rows), "failed": len(rows) - len(ok), "outputs": {}}
+    expansions = {}
+    for out in st["outputs"]:
+        y = np.array([r[3] if out == "mean_surge_velocity" else r[4] for r in ok], dtype=float)
+        best, fits = pce.fit_best(x, y, dist, st["orders"], names)
+        sens = best.sensitivities(point)
+        entry = {
+            "unit": OUTPUT_UNITS[out],
+            "mean": float(best.mean), "std": float(math.sqrt(best.variance)),
+            "order": int(best.degree), "error": float(best.loo_error),
+            "errors_by_order": {str(p): float(e.loo_error) for p, e in fits.items()},
+            "sample_mean": float(np.mean(y)), "sample_std": float(np.std(y, ddof=1)),
+            "point": dict(zip(names, map(float, point))),
+            "sensitivities": sens,
+            "sensitivity_units": {i["name"]: f"{OUTPUT_UNITS[out]} per {i['unit']}" for i in st["inputs"]},
+            "sobol_first": best.sobol_first(), "sobol_total": best.sobol_total(),
+            "equivalences": equivalences(st, sens),
+        }
+        summary["outputs"][out] = entry
+        expansions[out] = {str(p): e.to_dict() for p, e in fits.items()}
+    return summary, expansions
+
+
+def equivalences(st, sens):
+    """Newtons of peak force that make up for one unit of each other input.
+
+    For every input whose key is a peak force (fx_max), and every other input
+    k: -(dy/dx_k) / (dy/dF) in N per unit of k, i.e. how much more F_Xmax
+    keeps the output unchanged when x_k rises by one unit. For a crew with
+    several peak-force inputs (one per seat) the mean of their sensitivities
+    stands for 'the crew's F_Xmax'.
+    """
+    force = [i["name"] for i in st["inputs"] if i["key"].endswith("fx_max")]
+    if not force:
+        return {}
+    dF = float(np.mean([sens[f] for f in force]))
+    if dF == 0.0:
+        return {}
+    out = {}
+    for i in st["inputs"]:
+        if i["name"] in force:
+            continue
+        out[i["name"]] = {"newtons_of_fx_max": -sens[i["name"]] / dF, "per": i["unit"]}
+    return out
+
+
+# ------------------------------------------------------------------ the whole job
+
+def _write_json(path, data):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=2)
+    os.replace(tmp, path)
+
+
+def _public(st):
+    return {k: v for k, v in st.items() if k != "scenario_data"}
+
+
+def run_study(study_path, out=None, workers=None, progress=True):
+    """Load, run (resuming), fit and report. Returns (summary, folder)."""
+    start = time.perf_counter()
+    st = load_study(study_path)
+    folder = out or os.path.join("runs", os.path.splitext(os.path.basename(study_path))[0])
+    store = Store(folder, study_fingerprint(st), study_path)
+    try:
+        with store.db:
+            store.db.execute("INSERT OR REPLACE INTO meta VALUES ('study', ?)", (json.dumps(_public(st)),))
+        bar = ProgressBar() if progress else None
+        run_samples(st, store, workers, bar)
+        rows = store.results()
+    finally:
+        store.close()
+    summary, expansions = analyse(st, rows)
+    summary["wall_time"] = time.perf_counter() - start
+    summary["failures"] = {str(r[0]): r[5] for r in rows if r[2] != "ok"}
+    _write_json(os.path.join(folder, "expansions.json"), expansions)
+    _write_json(os.path.join(folder, "summary.json"), summary)
+    write_report_from(folder, st, summary, expansions, rows)
+    return summary, folder
+
+
+def write_report_from(folder, st, summary, expansions, rows):
+    from .study_report import write_report
+    ok = [r for r in rows if r[2] == "ok"]
+    samples = {"mean_surge_velocity": np.array([r[3] for r in ok]),
+               "energy_ratio": np.array([r[4] for r in ok])}
+    return write_report(folder, st, summary, expansions, samples)
+
+
+def report_only(folder):
+    """Rebuild the report from a study folder's saved expansions and samples."""
+    for name in ("summary.json", "expansions.json", "study.sqlite"):
+        if not os.path.exists(os.path.join(folder, name)):
+            raise ScenarioError(folder, None, f"no {name} here: not a finished study folder")
+    with open(os.path.join(folder, "summary.json")) as fh:
+        summary = json.load(fh)
+    with open(os.path.join(folder, "expansions.json")) as fh:
+        expansions = json.load(fh)
+    db = sqlite3.connect(os.path.join(folder, "study.sqlite"))
+    st = json.loads(db.execute("SELECT value FROM meta WHERE key='study'").fetchone()[0])
+    rows = db.execute("SELECT id, inputs, status, mean_surge_velocity, energy_ratio, error "
+                      "FROM samples ORDER BY id").fetchall()
+    db.close()
+    return write_report_from(folder, st, summary, expansions, rows), summary
