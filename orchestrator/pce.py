@@ -212,23 +212,43 @@ class LeastSquares:
     solver: str
 
 
+def normal_equations(A, y):
+    """Gram matrix A^T A (symmetric, BLAS syrk) and right-hand side A^T y."""
+    return A.T @ A, A.T @ np.asarray(y, dtype=float)
+
+
+def solve_normal_equations(gram, rhs, A=None):
+    """Cholesky solve of (A^T A) a = A^T y; QR on ``A`` if Cholesky fails.
+
+    ``gram`` is overwritten by its factor.  Without ``A`` a failed
+    factorisation raises numpy.linalg.LinAlgError.
+    """
+    try:
+        # gram is symmetric, so its transpose is the same matrix in Fortran
+        # order: LAPACK then factors it in place without a copy.
+        L = scipy.linalg.cholesky(gram.T, lower=True, overwrite_a=True, check_finite=False)
+        coef = scipy.linalg.cho_solve((L, True), rhs, check_finite=False)
+        return LeastSquares(coef, L, "cholesky")
+    except np.linalg.LinAlgError:
+        if A is None:
+            raise
+        R = np.linalg.qr(A, mode="r")
+        z = scipy.linalg.solve_triangular(R.T, rhs, lower=True)
+        coef = scipy.linalg.solve_triangular(R, z, lower=False)
+        return LeastSquares(coef, np.ascontiguousarray(R.T), "qr")
+
+
 def least_squares(A, y):
     """Fit coefficients by the normal equations with a Cholesky factor.
 
     ``y`` may be (n_samples,) or (n_samples, n_outputs): one factorisation
-    serves all outputs.  Falls back to Householder QR if Cholesky fails.
+    serves all outputs.  Falls back to Householder QR if Cholesky fails
+    (A^T A not numerically positive definite).  The normal equations square
+    the condition number; with an orthonormal basis and N > P + 1 samples
+    A^T A / N is close to the identity, which is what makes this safe.
     """
-    y = np.asarray(y, dtype=float)
-    gram = A.T @ A
-    try:
-        L = scipy.linalg.cholesky(gram, lower=True, overwrite_a=True, check_finite=False)
-        coef = scipy.linalg.cho_solve((L, True), A.T @ y, check_finite=False)
-        return LeastSquares(coef, L, "cholesky")
-    except np.linalg.LinAlgError:
-        R = np.linalg.qr(A, mode="r")
-        z = scipy.linalg.solve_triangular(R.T, A.T @ y, lower=True)
-        coef = scipy.linalg.solve_triangular(R, z, lower=False)
-        return LeastSquares(coef, np.ascontiguousarray(R.T), "qr")
+    gram, rhs = normal_equations(A, y)
+    return solve_normal_equations(gram, rhs, A)
 
 
 def leverages(A, factor, chunk=2048):
