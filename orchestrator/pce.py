@@ -485,43 +485,97 @@ class Expansion:
 
 # ---------------------------------------------------------------- fitting
 
-def fit(x, y, distributions, degree, names=(), outputs=()):
-    """Least-squares PCE of total degree ``degree`` from physical samples x.
+def nested_leverages(A, factor, sizes, chunk=2048):
+    """Hat diagonals of the leading-column sub-designs A[:, :m] for each m in sizes.
+
+    With graded multi-indices the degree-q basis is the first n_terms(n, q)
+    columns of the degree-p one, its Gram matrix the leading block of A^T A
+    and its Cholesky factor the leading block of L.  Row i of L^{-1} A^T
+    depends only on that leading block, so h^(m)_jj = sum_{i < m} B_ij^2 with
+    B = L^{-1} A^T: one triangular solve serves every order.  Returns an
+    array (len(sizes), n_samples).
+    """
+    sizes = [int(m) for m in sizes]
+    At = A.T
+    h = np.empty((len(sizes), A.shape[0]))
+    order = np.argsort(sizes)
+    for s in range(0, A.shape[0], chunk):
+        B = scipy.linalg.solve_triangular(factor, At[:, s:s + chunk], lower=True,
+                                          check_finite=False)
+        B *= B
+        acc, done = np.zeros(B.shape[1]), 0
+        for q in order:
+            acc = acc + B[done:sizes[q]].sum(axis=0)
+            done = sizes[q]
+            h[q, s:s + chunk] = acc
+    return h
+
+
+def _solve_nested(A, y, sizes):
+    """[(coefficients, leverages, solver)] for A[:, :m], m in sizes, one factorisation."""
+    gram, rhs = normal_equations(A, y)
+    try:
+        L = scipy.linalg.cholesky(gram.T, lower=True, overwrite_a=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        out = []
+        for m in sizes:
+            ls = least_squares(A[:, :m], y)
+            out.append((ls.coefficients, leverages(A[:, :m], ls.factor), ls.solver))
+        return out
+    H = nested_leverages(A, L, sizes)
+    return [(scipy.linalg.cho_solve((L[:m, :m], True), rhs[:m], check_finite=False), H[q],
+             "cholesky") for q, m in enumerate(sizes)]
+
+
+def fit_degrees(x, y, distributions, degrees, names=(), outputs=()):
+    """Least-squares PCEs of every total degree in ``degrees``: {degree: fit}.
 
     ``x`` (n_samples, n_inputs) in physical units, ``distributions`` the
-    matching [(kind, mean, std), ...]; ``y`` (n_samples,) gives one
-    Expansion, (n_samples, n_outputs) a list sharing one factorisation.
-    Raises ValueError if N <= P + 1.
+    matching [(kind, mean, std), ...].  A fit is one Expansion for y of shape
+    (n_samples,), a list of them (one per column, labelled by ``outputs``) for
+    y of shape (n_samples, n_outputs).  The design matrix and the Cholesky
+    factor of the highest degree serve all lower ones (leading blocks).
+    Raises ValueError naming the order if N <= P + 1 for any degree.
     """
     dist = sampling.normalise_distributions(distributions)
     x = np.atleast_2d(np.asarray(x, dtype=float))
     y = np.asarray(y, dtype=float)
     if x.shape[1] != len(dist) or y.shape[0] != x.shape[0]:
         raise ValueError(f"x {x.shape}, y {y.shape} and {len(dist)} distributions disagree")
-    check_sample_size(x.shape[0], len(dist), degree)
-    indices = total_degree_indices(len(dist), degree)
+    degrees = sorted(set(int(p) for p in degrees))
+    for p in degrees:
+        check_sample_size(x.shape[0], len(dist), p)
     kinds = sampling.kinds(dist)
+    indices = total_degree_indices(len(dist), degrees[-1])
     A = basis_matrix(sampling.to_standard(x, dist), indices, kinds)
-    ls = least_squares(A, y)
-    err = loo_error(y, A @ ls.coefficients, leverages(A, ls.factor))
-    coefs = ls.coefficients.reshape(len(indices), -1)
-    errs = np.atleast_1d(err)
-    labels = list(outputs) or [""] * coefs.shape[1]
-    result = [Expansion(indices, coefs[:, j], kinds, [d[1] for d in dist], [d[2] for d in dist],
-                        degree, float(errs[j]), tuple(names), x.shape[0], ls.solver, labels[j])
-              for j in range(coefs.shape[1])]
-    return result if y.ndim == 2 else result[0]
+    sizes = [n_terms(len(dist), p) for p in degrees]
+    labels = list(outputs) or [""] * (y.shape[1] if y.ndim == 2 else 1)
+    fits = {}
+    for p, m, (coef, h, solver) in zip(degrees, sizes, _solve_nested(A, y, sizes)):
+        errs = np.atleast_1d(loo_error(y, A[:, :m] @ coef, h))
+        coefs = coef.reshape(m, -1)
+        fits[p] = [Expansion(indices[:m], coefs[:, j], kinds, [d[1] for d in dist],
+                             [d[2] for d in dist], p, float(errs[j]), tuple(names),
+                             x.shape[0], solver, labels[j]) for j in range(coefs.shape[1])]
+        if y.ndim == 1:
+            fits[p] = fits[p][0]
+    return fits
+
+
+def fit(x, y, distributions, degree, names=(), outputs=()):
+    """Least-squares PCE of total degree ``degree`` (see :func:`fit_degrees`)."""
+    return fit_degrees(x, y, distributions, [degree], names, outputs)[int(degree)]
 
 
 def fit_best(x, y, distributions, degrees, names=()):
     """Fit every degree asked for and keep the smallest LOO error (1-D y).
 
-    Returns (best Expansion, {degree: Expansion}).  Every degree must satisfy
-    N > P + 1, otherwise ValueError naming the order.
+    Returns (best Expansion, {degree: Expansion}); ties go to the lower
+    degree.  Every degree must satisfy N > P + 1, otherwise ValueError
+    naming the order.
     """
-    degrees = sorted(set(int(p) for p in degrees))
-    for p in degrees:
-        check_sample_size(np.atleast_2d(x).shape[0], len(distributions), p)
-    fits = {p: fit(x, y, distributions, p, names) for p in degrees}
+    if np.ndim(y) != 1:
+        raise ValueError("fit_best takes one output; use fit_degrees for several")
+    fits = fit_degrees(x, y, distributions, degrees, names)
     best = min(fits.values(), key=lambda e: (e.loo_error, e.degree))
     return best, fits

@@ -180,6 +180,9 @@ def test_qr_fallback_matches_cholesky(monkeypatch):
     A = pce.basis_matrix(rng.standard_normal((40, 2)), pce.total_degree_indices(2, 3))
     y = rng.standard_normal(40)
     chol = pce.least_squares(A, y)
+    dist = LW1X[:2]
+    _, x = sampling.sample(dist, 40, "halton")
+    before = pce.fit_degrees(x, x[:, 0] * x[:, 1] ** 2, dist, [1, 2, 3])
 
     def refuse(*args, **kwargs):
         raise np.linalg.LinAlgError("forced")
@@ -188,6 +191,13 @@ def test_qr_fallback_matches_cholesky(monkeypatch):
     assert (chol.solver, qr.solver) == ("cholesky", "qr")
     np.testing.assert_allclose(qr.coefficients, chol.coefficients, atol=1e-12)
     np.testing.assert_allclose(pce.leverages(A, qr.factor), pce.leverages(A, chol.factor), atol=1e-12)
+    after = pce.fit_degrees(x, x[:, 0] * x[:, 1] ** 2, dist, [1, 2, 3])
+    for p in before:
+        assert (before[p].solver, after[p].solver) == ("cholesky", "qr")
+        scale = np.max(np.abs(before[p].coefficients))  # y ~ 4e7 in physical units
+        np.testing.assert_allclose(after[p].coefficients, before[p].coefficients,
+                                   atol=1e-12 * scale)
+        assert after[p].loo_error == pytest.approx(before[p].loo_error, rel=1e-8)
 
 
 def test_too_few_samples_refused_naming_the_order():
@@ -208,6 +218,23 @@ def test_order_selection_picks_smallest_loo():
     loo = {p: f.loo_error for p, f in fits.items()}
     assert best.degree == min(loo, key=loo.get)
     assert best.degree >= 3 and loo[3] < 1e-3 < loo[2]
+
+
+def test_nested_fits_equal_separate_fits():
+    """fit_degrees reuses the top-degree factor; each order must equal its own fit."""
+    dist = LW1X[:3]
+    xi, x = sampling.sample(dist, 120, "latin-hypercube", seed=6)
+    y = np.sin(xi[:, 0]) * np.exp(0.4 * xi[:, 1]) + xi[:, 2] ** 3
+    fits = pce.fit_degrees(x, y, dist, [3, 1, 4])
+    assert sorted(fits) == [1, 3, 4]
+    for p, e in fits.items():
+        A = pce.basis_matrix(xi, pce.total_degree_indices(3, p))
+        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+        np.testing.assert_allclose(e.coefficients, coef, atol=1e-10)
+        H = A @ np.linalg.solve(A.T @ A, A.T)
+        r = (y - A @ coef) / (1 - np.diag(H))
+        assert e.loo_error == pytest.approx(np.mean(r ** 2) / np.var(y), rel=1e-9)
+        assert e.degree == p and len(e.indices) == pce.n_terms(3, p)
 
 
 # ------------------------------------------------------------------ gradient
