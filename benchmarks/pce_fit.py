@@ -60,6 +60,9 @@ def phases(x, y, degree):
     first = pce.sobol_first_of(indices, ls.coefficients)
     total = pce.sobol_total_of(indices, ls.coefficients)
     t["Sobol first + total"] = time.perf_counter() - s
+    s = time.perf_counter()
+    pce.fit_degrees(x, y, M4, range(1, degree + 1))
+    t[f"[fit_degrees 1..{degree}, end to end]"] = time.perf_counter() - s
     return t, (indices, ls, loo, first, total)
 
 
@@ -112,8 +115,10 @@ def main(argv=None):
     print(f"{'phase':<30}{'median s':>10}{'min s':>10}{'max s':>10}{'+peak MB':>10}")
     for k, v in times.items():
         ts = [r[0][k] for r in runs]
-        print(f"{k:<30}{v:>10.3f}{min(ts):>10.3f}{max(ts):>10.3f}{peaks[k]:>10.0f}")
-    print(f"{'total':<30}{sum(times.values()):>10.3f}")
+        peak = f"{peaks[k]:>10.0f}" if k in peaks else f"{'-':>10}"
+        if k.startswith("["):
+            print(f"{'total of the phases above':<30}{sum(list(times.values())[:-1]):>10.3f}")
+        print(f"{k:<30}{v:>10.3f}{min(ts):>10.3f}{max(ts):>10.3f}{peak}")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"process peak RSS: {rss:.0f} MB; solver: {ls.solver}")
     mean = float(ls.coefficients[0])

@@ -67,9 +67,7 @@ def test_basis_matrix_equals_direct_products_even_without_parents():
     direct = np.stack([np.prod([he(a, xi[:, k]) / math.sqrt(math.factorial(a))
                                 for k, a in enumerate(row)], axis=0) for row in idx], axis=1)
     np.testing.assert_allclose(pce.basis_matrix(xi, idx), direct, rtol=1e-12, atol=1e-12)
-    sparse = np.array([[0, 0, 0], [2, 0, 3], [0, 4, 0]])  # (2,0,3) has no (2,0,0) parent
-    rows = [0, list(map(tuple, idx)).index((2, 0, 3)) if (2, 0, 3) in map(tuple, idx) else None]
-    assert rows[1] is None
+    sparse = np.array([[0, 0, 0], [2, 0, 3], [0, 4, 0]])  # (2,0,3) lacks its parent (2,0,0)
     want = np.stack([direct[:, 0], he(2, xi[:, 0]) * he(3, xi[:, 2]) / math.sqrt(2 * 6),
                      he(4, xi[:, 1]) / math.sqrt(24)], axis=1)
     np.testing.assert_allclose(pce.basis_matrix(xi, sparse), want, rtol=1e-12, atol=1e-12)
