@@ -127,13 +127,37 @@ class BatchEngine:
         return b.hull.derivative(y, G_dd, w_d)
 
     def initial_state(self):
-        """Each sample at the hydrostatic equilibrium of its stroke-mean crew, at the initial speed."""
+        """Each sample at the hydrostatic equilibrium of its stroke-mean crew,
+        moving so that its stroke-mean speed is where the cycle-mean thrust meets
+        the resistance.
+
+        The estimate V0 = sqrt(thrust / (1.04 R/u^2)) uses the resistance at the
+        equilibrium's wetted areas; 1.04 stands for the mean of u^2 over a
+        stroke exceeding V^2 (surge swings of about 20 % of V). It only shortens
+        the transient.
+        """
         w = self.step_fraction.T[..., None]                        # (N, n, 1) weights of the nodes
         s_mean = (self.crew["s"][0::2] * w).sum(axis=0)             # (n, 3)
         z, pitch = equilibrium_batch(self.boat, s_mean, self.crew_mass)
         y = np.zeros((self.n, 12))
         y[:, 2], y[:, 4] = z, pitch
-        y[:, 6] = self.scenario["simulation"]["initial_speed"]
+        # stroke-mean thrust: Simpson on each step (node, midpoint, node)
+        f = self.oar_force[:, :, 0]                                  # (2N, n)
+        f_next = np.roll(f[0::2], -1, axis=0)
+        thrust = ((f[0::2] + 4.0 * f[1::2] + f_next) / 6.0 * self.step_fraction.T).sum(axis=0)
+        hs = self.boat.hydrodynamics.hydrostatics(
+            np.stack([0.0 * z, 0.0 * z, z], -1), rotation_matrix(0.0 * z, pitch, 0.0 * z))
+        k = self.boat.hydrodynamics.resistance_per_speed_squared(hs)
+        V = np.sqrt(np.maximum(thrust, 0.0) / (1.04 * k))
+        # At the catch the crew is still relative to the hull, so the hull moves
+        # with the system's centre of mass, which is then at its slowest: the
+        # centre of mass speeds up by (1/M) int (F - mean F) dt within a stroke,
+        # and its stroke mean is V.
+        step = ((f[0::2] + 4.0 * f[1::2] + f_next) / 6.0 - thrust) * self.step_fraction.T * self.period
+        cum = np.cumsum(step, axis=0)                                # (N, n) at the nodes 1..N
+        cum = np.vstack([np.zeros((1, self.n)), cum])
+        mean_cum = (0.5 * (cum[1:] + cum[:-1]) * self.step_fraction.T).sum(axis=0)
+        y[:, 6] = V - mean_cum / (self.boat.hull.mass + self.crew_mass)
         return y
 
     # ---------------------------------------------------------------- run
@@ -148,18 +172,18 @@ class BatchEngine:
         failure = [None] * n
         alive = np.ones(n, dtype=bool)
         speeds = np.full((n, strokes), np.nan)
-        trans_sq = np.zeros((n, 3))
-        trans_sum = np.zeros((n, 3))
-        rot_sq = np.zeros((n, 3))
-        r_g = np.asarray(self.boat.hull.radii_of_gyration)
+        moments = WindowMoments(n, np.asarray(self.boat.hull.radii_of_gyration))
         x_window_start = None
-        samples = 0
+        node = None                      # (velocities, accelerations) at the last node
         for k in range(strokes):
             x0 = y[:, 0].copy()
             for i in range(N):
                 j = 2 * i
                 h = steps[:, i:i + 1]
                 k1 = self.rhs(j, y)
+                if node is not None and k >= self.transient and not (k == self.transient and i == 0):
+                    moments.add(node, secondary_velocities(y, k1), h_prev)
+                node, h_prev = secondary_velocities(y, k1), h
                 k2 = self.rhs(j + 1, y + 0.5 * h * k1)
                 k3 = self.rhs(j + 1, y + 0.5 * h * k2)
                 k4 = self.rhs((j + 2) % (2 * N), y + h * k3)
@@ -174,23 +198,14 @@ class BatchEngine:
                     alive &= ~bad
                     y[~alive] = np.where(np.isfinite(y[~alive]), y[~alive], 0.0)
                     y[~alive, 5] = 0.0
-                if k >= self.transient:
-                    Gd = y[:, 6:9]
-                    R = rotation_matrix(y[:, 3], y[:, 4], y[:, 5])
-                    w_b = matvec(np.swapaxes(R, -1, -2), y[:, 9:12])
-                    trans_sum += h * Gd
-                    trans_sq += h * Gd ** 2
-                    rot_sq += h * (r_g * w_b) ** 2
-                    samples += h
             speeds[:, k] = (y[:, 0] - x0) / self.period
             if k == self.transient - 1:
                 x_window_start = y[:, 0].copy()
             if progress:
                 progress(k + 1, strokes)
+        moments.add(node, secondary_velocities(y, self.rhs(0, y)), h_prev)   # the window's last step
         V_X = (y[:, 0] - x_window_start) / (n_avg * self.period)
-        mean = trans_sum / samples
-        trans = np.sqrt(np.maximum(trans_sq / samples - mean ** 2, 0.0))
-        rot = np.sqrt(rot_sq / samples)
+        trans, rot = moments.rms()
         eta = V_X / (trans.sum(axis=1) + rot.sum(axis=1))
         tol = sim["steady_tolerance"]
         last = speeds[:, self.transient - 4:self.transient]
@@ -202,6 +217,55 @@ class BatchEngine:
         V_X = np.where([f is None for f in failure], V_X, np.nan)
         eta = np.where([f is None for f in failure], eta, np.nan)
         return BatchResult(V_X, eta, speeds, failure)
+
+
+def secondary_velocities(y, dydt):
+    """(v, v') at a node: G_dot (3) and r_g-free boat-frame omega (3), with their rates.
+
+    omega_b = R^T omega has the rate R^T omega' (the term in R^T' omega vanishes).
+    """
+    R = rotation_matrix(y[:, 3], y[:, 4], y[:, 5])
+    Rt = np.swapaxes(R, -1, -2)
+    v = np.concatenate([y[:, 6:9], matvec(Rt, y[:, 9:12])], axis=1)
+    a = np.concatenate([dydt[:, 6:9], matvec(Rt, dydt[:, 9:12])], axis=1)
+    return v, a
+
+
+class WindowMoments:
+    """Time integrals of the velocities and their squares over the averaging window.
+
+    Each step's velocities are the cubic Hermite interpolant of the values and
+    rates at its two nodes (fourth order, like the scheme), integrated by
+    4-point Gauss-Legendre (exact for its square), so non-uniform steps cost
+    no accuracy.
+    """
+    _s, _w = np.polynomial.legendre.leggauss(4)
+    S = 0.5 * (_s + 1.0)
+    W = 0.5 * _w
+
+    def __init__(self, n, radii_of_gyration):
+        self.r_g = radii_of_gyration
+        self.first = np.zeros((n, 6))
+        self.second = np.zeros((n, 6))
+        self.time = np.zeros((n, 1))
+
+    def add(self, a, b, h):
+        (v0, a0), (v1, a1) = a, b
+        for s, w in zip(self.S, self.W):
+            h00 = 2 * s ** 3 - 3 * s ** 2 + 1
+            h10 = s ** 3 - 2 * s ** 2 + s
+            h01 = -2 * s ** 3 + 3 * s ** 2
+            h11 = s ** 3 - s ** 2
+            p = h00 * v0 + h10 * h * a0 + h01 * v1 + h11 * h * a1
+            self.first += w * h * p
+            self.second += w * h * p * p
+        self.time += h
+
+    def rms(self):
+        """(rms of G_dot_i - V_i, rms of r_gi omega_i), each (n, 3)."""
+        mean = self.first / self.time
+        var = np.maximum(self.second / self.time - mean ** 2, 0.0)
+        return np.sqrt(var[:, :3]), self.r_g * np.sqrt(self.second[:, 3:] / self.time)
 
 
 def stroke_nodes(drive_fraction, technique, N):

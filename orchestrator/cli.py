@@ -22,6 +22,7 @@ import numpy as np
 
 from . import boat as boat_mod, metrics, output, reference, scenario
 from .scenario import ScenarioError
+from .study import StudyFailed
 
 
 class UsageError(Exception):
@@ -218,6 +219,9 @@ def main(argv=None):
     except ScenarioError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
+    except StudyFailed as exc:
+        print(f"rowsim: study failed: {exc}", file=sys.stderr)
+        return 1
     except reference.SimulationDiverged as exc:
         print(f"rowsim: {exc}", file=sys.stderr)
         return 1

@@ -38,8 +38,8 @@ BATCHABLE = ("technique.cadence", "technique.fx_max", "technique.fz_max", "techn
              "technique.fz_min", "crew.mass")
 
 
-class StudyInterrupted(Exception):
-    pass
+class StudyFailed(Exception):
+    """Too many samples failed to fit the expansions."""
 
 
 # ------------------------------------------------------------------ loading
@@ -172,11 +172,11 @@ class Store:
             row = self.db.execute("SELECT value FROM meta WHERE key='fingerprint'").fetchone()
             if row is None:
                 self.db.execute("INSERT INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
-            elif row[0] != fingerprint:
-                self.db.close()
-                raise ScenarioError(study_path, None,
-                                    f"{folder} holds results of a different study (the study or "
-                                    "scenario file changed since); use another --out")
+        if row is not None and row[0] != fingerprint:
+            self.db.close()
+            raise ScenarioError(study_path, None,
+                                f"{folder} holds results of a different study (the study or "
+                                "scenario file changed since); use another --out")
 
     def done(self):
         return {r[0] for r in self.db.execute("SELECT id FROM samples")}
@@ -234,7 +234,7 @@ def _validate_samples(scenario, keys, x):
     valid = np.ones(x.shape[0], dtype=bool)
     for s in range(x.shape[0]):
         try:
-            scenario_mod.with_overrides(scenario, [f"{k}={x[s, j]!r}" for j, k in enumerate(keys)],
+            scenario_mod.with_overrides(scenario, [f"{k}={float(x[s, j])!r}" for j, k in enumerate(keys)],
                                         "sample")
         except ScenarioError as exc:
             failures[s] = f"unphysical input: {exc.key}: {exc.message}"
@@ -249,14 +249,15 @@ def run_samples(st, store, workers=None, progress=None):
     xi, x = sample(distributions(st), n, st["sampler"], st["seed"])
     keys = [i["key"] for i in st["inputs"]]
     todo = [i for i in range(n) if i not in store.done()]
-    chunk = st["engine"]["chunk"]
+    workers = workers or os.cpu_count() or 1
+    chunk = max(1, min(st["engine"]["chunk"], math.ceil(len(todo) / workers)))
     chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
     finished = n - len(todo)
     if progress:
         progress(finished, n)
     if not chunks:
         return
-    workers = workers or min(os.cpu_count() or 1, len(chunks))
+    workers = min(workers, len(chunks))
     if workers == 1:
         for c in chunks:
             v, eta, f = evaluate_chunk(st["scenario_data"], keys, x[c], st["engine"])
@@ -328,6 +329,11 @@ def analyse(st, rows):
     dist = distributions(st)
     point = np.array([st.get("point", {}).get(i["name"], i["mean"]) for i in st["inputs"]], dtype=float)
     summary = {"samples": len(rows), "failed": len(rows) - len(ok), "outputs": {}}
+    terms = pce.n_terms(len(names), max(st["orders"]))
+    if len(ok) <= terms:
+        reasons = sorted({r[5] for r in rows if r[2] != "ok"})[:3]
+        raise StudyFailed(f"only {len(ok)} of {len(rows)} samples succeeded, too few for "
+                          f"{terms} terms; first reasons: {'; '.join(reasons)}")
     expansions = {}
     for out in st["outputs"]:
         y = np.array([r[3] if out == "mean_surge_velocity" else r[4] for r in ok], dtype=float)
