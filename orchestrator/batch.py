@@ -59,10 +59,9 @@ def build_batch(scenario, values):
 class BatchEngine:
     """Fixed-step RK4 over a batch of samples of one scenario.
 
-    steps_per_stroke N; transient strokes before the averaging window; the
-    window holds the scenario's averaging_strokes. Samples whose stroke-mean
-    speeds still change by more than steady_tolerance between the last three
-    transient strokes are failed as 'no periodic steady state'.
+    steps_per_stroke N; at least transient_strokes strokes before the
+    averaging window (more while any sample is not yet steady); the window
+    holds the scenario's averaging_strokes.
     """
 
     def __init__(self, scenario, values, steps_per_stroke=100, transient_strokes=12):
@@ -162,61 +161,83 @@ class BatchEngine:
 
     # ---------------------------------------------------------------- run
     def run(self, progress=None):
-        """Integrate every sample; returns a BatchResult."""
+        """Integrate every sample; returns a BatchResult.
+
+        Transient strokes run until every live sample's last three
+        stroke-to-stroke speed changes are within steady_tolerance (at least
+        ``transient_strokes``, at most the scenario's max_strokes); then the
+        averaging window of averaging_strokes strokes follows for all.
+        """
         sim = self.scenario["simulation"]
         n, N = self.n, self.N
-        n_avg = sim["averaging_strokes"]
-        strokes = self.transient + n_avg
+        n_avg, tol = sim["averaging_strokes"], sim["steady_tolerance"]
         steps = self.step_fraction * self.period[:, None]                  # (n, N) s
         y = self.initial_state()
         failure = [None] * n
-        alive = np.ones(n, dtype=bool)
-        speeds = np.full((n, strokes), np.nan)
+        self.alive = np.ones(n, dtype=bool)
+        speeds = []
         moments = WindowMoments(n, np.asarray(self.boat.hull.radii_of_gyration))
-        x_window_start = None
-        node = None                      # (velocities, accelerations) at the last node
-        for k in range(strokes):
+        k, window_start, x_window_start = 0, None, None
+        while window_start is None or k < window_start + n_avg:
             x0 = y[:, 0].copy()
-            for i in range(N):
-                j = 2 * i
-                h = steps[:, i:i + 1]
-                k1 = self.rhs(j, y)
-                if node is not None and k >= self.transient and not (k == self.transient and i == 0):
-                    moments.add(node, secondary_velocities(y, k1), h_prev)
-                node, h_prev = secondary_velocities(y, k1), h
-                k2 = self.rhs(j + 1, y + 0.5 * h * k1)
-                k3 = self.rhs(j + 1, y + 0.5 * h * k2)
-                k4 = self.rhs((j + 2) % (2 * N), y + h * k3)
-                y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-                bad = alive & ~(np.isfinite(y).all(axis=1) & (np.abs(y[:, 5]) < np.pi / 2))
-                if bad.any():
-                    for s in np.flatnonzero(bad):
-                        what = ("roll passed 90 degrees (capsize)" if np.isfinite(y[s]).all()
-                                else "state is not a number")
-                        t_fail = (k + self.nodes[s, i + 1]) * self.period[s]
-                        failure[s] = f"diverged at t = {t_fail:.3f} s: {what}"
-                    alive &= ~bad
-                    y[~alive] = np.where(np.isfinite(y[~alive]), y[~alive], 0.0)
-                    y[~alive, 5] = 0.0
-            speeds[:, k] = (y[:, 0] - x0) / self.period
-            if k == self.transient - 1:
-                x_window_start = y[:, 0].copy()
+            in_window = window_start is not None
+            y = self._stroke(y, k, steps, failure, moments if in_window else None)
+            speeds.append((y[:, 0] - x0) / self.period)
+            k += 1
+            if not in_window:
+                change = _stroke_changes(speeds)
+                steady = ~self.alive | (change <= tol)
+                if k >= self.transient and (steady.all() or k >= sim["max_strokes"]):
+                    window_start, x_window_start = k, y[:, 0].copy()
+                    for s in np.flatnonzero(~steady):
+                        failure[s] = (f"no periodic steady state after {k} strokes "
+                                      f"(stroke speeds still change by {change[s]:.1e})")
             if progress:
-                progress(k + 1, strokes)
-        moments.add(node, secondary_velocities(y, self.rhs(0, y)), h_prev)   # the window's last step
+                progress(k, window_start + n_avg if window_start is not None else None)
         V_X = (y[:, 0] - x_window_start) / (n_avg * self.period)
         trans, rot = moments.rms()
         eta = V_X / (trans.sum(axis=1) + rot.sum(axis=1))
-        tol = sim["steady_tolerance"]
-        last = speeds[:, self.transient - 4:self.transient]
-        change = np.abs(np.diff(last, axis=1)).max(axis=1) / np.abs(last[:, -1])
-        for s in range(n):
-            if failure[s] is None and not change[s] <= tol:
-                failure[s] = (f"no periodic steady state after {self.transient} strokes "
-                              f"(stroke speeds still change by {change[s]:.1e})")
-        V_X = np.where([f is None for f in failure], V_X, np.nan)
-        eta = np.where([f is None for f in failure], eta, np.nan)
-        return BatchResult(V_X, eta, speeds, failure)
+        ok = np.array([f is None for f in failure])
+        return BatchResult(np.where(ok, V_X, np.nan), np.where(ok, eta, np.nan),
+                           np.array(speeds).T, failure)
+
+    def _stroke(self, y, k, steps, failure, moments):
+        """One stroke of N RK4 steps; records divergence; accumulates window moments."""
+        N = self.N
+        h_prev = node = None
+        for i in range(N):
+            j = 2 * i
+            h = steps[:, i:i + 1]
+            k1 = self.rhs(j, y)
+            if moments is not None and node is not None:
+                moments.add(node, secondary_velocities(y, k1), h_prev)
+            node, h_prev = secondary_velocities(y, k1), h
+            k2 = self.rhs(j + 1, y + 0.5 * h * k1)
+            k3 = self.rhs(j + 1, y + 0.5 * h * k2)
+            k4 = self.rhs((j + 2) % (2 * N), y + h * k3)
+            y = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            bad = self.alive & ~(np.isfinite(y).all(axis=1) & (np.abs(y[:, 5]) < np.pi / 2))
+            if bad.any():
+                for s in np.flatnonzero(bad):
+                    what = ("roll passed 90 degrees (capsize)" if np.isfinite(y[s]).all()
+                            else "state is not a number")
+                    t_fail = (k + self.nodes[s, i + 1]) * self.period[s]
+                    failure[s] = f"diverged at t = {t_fail:.3f} s: {what}"
+                self.alive &= ~bad
+                dead = ~self.alive
+                y[dead] = np.where(np.isfinite(y[dead]), y[dead], 0.0)
+                y[dead, 5] = 0.0
+        if moments is not None:
+            moments.add(node, secondary_velocities(y, self.rhs(0, y)), h_prev)
+        return y
+
+
+def _stroke_changes(speeds):
+    """Largest relative change between the last four stroke-mean speeds (inf if fewer)."""
+    if len(speeds) < 4:
+        return np.full(len(speeds[0]), np.inf)
+    last = np.array(speeds[-4:])
+    return np.abs(np.diff(last, axis=0)).max(axis=0) / np.abs(last[-1])
 
 
 def secondary_velocities(y, dydt):
