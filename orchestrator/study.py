@@ -402,25 +402,32 @@ def run_study(study_path, out=None, workers=None, progress=True):
         with store.db:
             store.db.execute("INSERT OR REPLACE INTO meta VALUES ('study', ?)", (json.dumps(_public(st)),))
         bar = ProgressBar() if progress else None
+        t_sim = time.perf_counter()
         run_samples(st, store, workers, bar)
         rows = store.results()
     finally:
         store.close()
+    t_fit = time.perf_counter()
     summary, expansions = analyse(st, rows)
-    summary["wall_time"] = time.perf_counter() - start
+    t_report = time.perf_counter()
     summary["failures"] = {str(r[0]): r[5] for r in rows if r[2] != "ok"}
+    write_report_from(folder, st, summary, expansions, rows, wall_time=t_report - start)
+    end = time.perf_counter()
+    summary["wall_time"] = end - start
+    summary["timings"] = {"setup": t_sim - start, "simulation": t_fit - t_sim,
+                          "fit": t_report - t_fit, "report": end - t_report}
     _write_json(os.path.join(folder, "expansions.json"), expansions)
     _write_json(os.path.join(folder, "summary.json"), summary)
-    write_report_from(folder, st, summary, expansions, rows)
     return summary, folder
 
 
-def write_report_from(folder, st, summary, expansions, rows):
+def write_report_from(folder, st, summary, expansions, rows, wall_time=None):
     from .study_report import write_report
     ok = [r for r in rows if r[2] == "ok"]
     samples = {"mean_surge_velocity": np.array([r[3] for r in ok]),
                "energy_ratio": np.array([r[4] for r in ok])}
-    return write_report(folder, st, summary, expansions, samples)
+    wall = summary.get("wall_time", wall_time)
+    return write_report(folder, st, summary, expansions, samples, wall)
 
 
 def report_only(folder):

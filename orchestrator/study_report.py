@@ -35,7 +35,7 @@ def density_figure(folder, output, y_mc, fits):
             color="grey", label=f"Monte Carlo ({len(y_mc)} samples)")
     for p in sorted(fits, key=int):
         e = fits[p]
-        ax.plot(grid, e.density(grid, n=50_000, seed=1), label=f"PCE order {p}")
+        ax.plot(grid, e.density(grid, n=20_000, seed=1), label=f"PCE order {p}")
     ax.set_xlabel(LABELS[output])
     ax.set_ylabel("probability density")
     ax.legend(fontsize=8)
@@ -104,12 +104,12 @@ def bars_figure(folder, output, entry, inputs):
     return path
 
 
-def write_report(folder, study, summary, expansions, samples_by_output):
+def write_report(folder, study, summary, expansions, samples_by_output, wall_time):
     """Figures and report.md into ``folder``; returns the report path."""
     inputs = study["inputs"]
     lines = [f"# Study {os.path.basename(study['path'])}", "",
              f"Scenario `{study['scenario']}`, sampler {study['sampler']}, {summary['samples']} samples "
-             f"(seed {study['seed']}), {summary['failed']} failed; wall time {summary['wall_time']:.1f} s.", "",
+             f"(seed {study['seed']}), {summary['failed']} failed; wall time {wall_time:.1f} s.", "",
              "| input | key | distribution | mean | std | unit |", "| --- | --- | --- | --- | --- | --- |"]
     for i in inputs:
         lines.append(f"| {i['name']} | {i['key']} | {i['distribution']} | {i['mean']} | {i['std']} | {i['unit']} |")
