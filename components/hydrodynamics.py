@@ -45,6 +45,13 @@ A low-aspect-ratio lifting surface of area A_f at (x_f, 0, z_f):
 F_y = -1/2 rho A_f C_La |u| v_f, v_f the boat-frame lateral velocity at the
 fin, C_La = pi AR / 2 (slender-wing theory; Hoerner & Borst 1985, Fluid-Dynamic
 Lift, ch. 3) with AR = 2 span^2 / A_f (the hull bottom mirrors the fin).
+
+Steering (not in the paper): a crew holds its course; a coxless four through
+its foot-steered rudder. With unequal seats a sweep boat feels a mean yaw
+moment and would otherwise turn in circles, so its global surge never
+becomes periodic. The rudder, at the fin's position, gives the yaw moment
+-K_psi psi - C_psi r (psi the yaw, r the yaw rate) through a lateral force
+M / x_f (docs/model-choices.md).
 """
 from __future__ import annotations
 
@@ -74,13 +81,15 @@ class Hydrodynamics:
     shape_drag_coefficient C_dx; wave_drag_coefficient C_dw; drag_scale;
     heave_added_mass_coefficient C_33; sway_added_mass_coefficient C_22;
     sway_damping_coefficient C_b22; frequency omega (rad/s);
-    fin = (area m^2, span m, x m, z m).
+    fin = (area m^2, span m, x m, z m); steering = (K_psi N m/rad, C_psi N m s/rad).
     """
 
     def __init__(self, shape: HullShape, rho, g, nu, form_factor, reference_speed,
                  shape_drag_coefficient, wave_drag_coefficient, drag_scale,
                  heave_added_mass_coefficient, sway_added_mass_coefficient,
-                 sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0)):
+                 sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0),
+                 steering=(0.0, 0.0)):
+        self.steering = steering
         self.shape = shape
         self.rho, self.g, self.nu = rho, g, nu
         self.friction_coefficient = ittc57_friction(reference_speed * shape.length / nu)
@@ -166,6 +175,10 @@ class Hydrodynamics:
         u, v, w = velocity_boat[..., 0], velocity_boat[..., 1], velocity_boat[..., 2]
         p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]
         F_fin = -self.fin_coefficient * np.abs(u) * (v + r * self.fin_x - p * self.fin_z)
+        K_psi, C_psi = self.steering
+        if K_psi or C_psi:
+            yaw = np.arctan2(rotation[..., 1, 0], rotation[..., 0, 0])
+            F_fin = F_fin + (-K_psi * yaw - C_psi * r) / self.fin_x
         zero = 0.0 * R_drag
         f_boat = damp[..., :3] + np.stack([-R_drag, F_fin, zero], -1)
         m_boat = damp[..., 3:] + np.stack([-self.fin_z * F_fin, zero, self.fin_x * F_fin], -1)

@@ -91,7 +91,8 @@ def build(sc) -> Boat:
         hd["wave_drag_coefficient"], hd["drag_scale"], hd["heave_added_mass_coefficient"],
         hd["sway_added_mass_coefficient"], hd["sway_damping_coefficient"],
         frequency=2.0 * np.pi / period,
-        fin=(fin["area"], fin["span"], fin["x"], fin["z"]))
+        fin=(fin["area"], fin["span"], fin["x"], fin["z"]),
+        steering=(fin["steering_stiffness"], fin["steering_damping"]))
     hull = Hull(sc["hull"]["mass"], sc["hull"]["radii_of_gyration"], w["gravity"])
     return Boat(sc, hull, rowers, oars, hydro, period, tau)
 

@@ -45,7 +45,9 @@ SCHEMA = {
         "fullness": F("float", **POS), "centre_z": F("float"), "midship_x": F("float"),
         "freeboard": F("float", **POS), "stations": F("int", low=9),
         "fin": {"area": F("float", low=0.0, allow_equal_low=True), "span": F("float", **POS),
-                "x": F("float"), "z": F("float")},
+                "x": F("float", high=0.0), "z": F("float"),
+                "steering_stiffness": F("float", low=0.0, allow_equal_low=True),
+                "steering_damping": F("float", low=0.0, allow_equal_low=True)},
     },
     "water": {"density": F("float", **POS), "kinematic_viscosity": F("float", **POS),
               "gravity": F("float", **POS)},
@@ -97,17 +99,22 @@ SCHEMA = {
 }
 
 
-def load(path):
-    """Read and validate a scenario file; returns the nested dict."""
+def read_toml(path):
+    """The parsed TOML file; a missing, unreadable or malformed one raises ScenarioError."""
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            return tomllib.load(fh)
     except FileNotFoundError:
         raise ScenarioError(path, None, "no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(path, None, f"not valid TOML ({exc})") from None
     except OSError as exc:
         raise ScenarioError(path, None, f"cannot read ({exc.strerror})") from None
+
+
+def load(path):
+    """Read and validate a scenario file; returns the nested dict."""
+    data = read_toml(path)
     validate(data, path)
     return data
 

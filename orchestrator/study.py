@@ -17,7 +17,6 @@ import os
 import sqlite3
 import sys
 import time
-import tomllib
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
 import numpy as np
@@ -32,7 +31,7 @@ DISTRIBUTIONS = ("normal", "uniform")
 STUDY_KEYS = {"scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs",
               "point", "engine"}
 INPUT_KEYS = {"name", "key", "distribution", "mean", "std", "unit"}
-ENGINE_DEFAULTS = {"steps_per_stroke": 50, "transient_strokes": 12, "chunk": 200}
+ENGINE_DEFAULTS = {"steps_per_stroke": 50, "transient_strokes": 12, "chunk": 500}
 # scenario values the batched engine takes as arrays over samples
 BATCHABLE = ("technique.cadence", "technique.fx_max", "technique.fz_max", "technique.fx_min",
              "technique.fz_min", "crew.mass")
@@ -49,13 +48,7 @@ def load_study(path):
 
     Every problem raises ScenarioError(path, key, message) before any sample runs.
     """
-    try:
-        with open(path, "rb") as fh:
-            st = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ScenarioError(path, None, "no such file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(path, None, f"not valid TOML ({exc})") from None
+    st = scenario_mod.read_toml(path)
     for key in st:
         if key not in STUDY_KEYS:
             raise ScenarioError(path, key, "unknown key")

@@ -25,6 +25,15 @@ def _plt():
     return plt
 
 
+def _save(fig, folder, name):
+    """Lay out, write folder/name as PNG, close; returns the path."""
+    fig.tight_layout()
+    path = os.path.join(folder, name)
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def density_figure(folder, output, y_mc, fits):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
@@ -40,11 +49,7 @@ def density_figure(folder, output, y_mc, fits):
     ax.set_ylabel("probability density")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = os.path.join(folder, f"density_{output}.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, folder, f"density_{output}.png")
 
 
 def contour_figure(folder, output, expansion, inputs):
@@ -71,11 +76,7 @@ def contour_figure(folder, output, expansion, inputs):
     fig.colorbar(cs, ax=ax, label=LABELS[output])
     ax.set_xlabel(f"cadence [{inputs[c]['unit']}]")
     ax.set_ylabel(f"F_Xmax [{inputs[f0]['unit']}]" + (" (every seat)" if len(force) > 1 else ""))
-    fig.tight_layout()
-    path = os.path.join(folder, f"contour_{output}.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, folder, f"contour_{output}.png")
 
 
 def bars_figure(folder, output, entry, inputs):
@@ -97,11 +98,7 @@ def bars_figure(folder, output, entry, inputs):
         ax.tick_params(axis="x", rotation=45, labelsize=8)
         ax.grid(alpha=0.3, axis="y")
     fig.suptitle(LABELS[output])
-    fig.tight_layout()
-    path = os.path.join(folder, f"sensitivities_{output}.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, folder, f"sensitivities_{output}.png")
 
 
 def write_report(folder, study, summary, expansions, samples_by_output, wall_time):
