@@ -46,6 +46,13 @@ F_y = -1/2 rho A_f C_La |u| v_f, v_f the boat-frame lateral velocity at the
 fin, C_La = pi AR / 2 (slender-wing theory; Hoerner & Borst 1985, Fluid-Dynamic
 Lift, ch. 3) with AR = 2 span^2 / A_f (the hull bottom mirrors the fin).
 
+Hull lift (not in the paper): a hull drifting sideways at v while moving at u
+meets a lateral force; slender-body theory gives -1/2 rho pi T^2 |u| v for a
+body of largest draft T (Newman 1977, Marine Hydrodynamics, section 7.9),
+applied at G with T the largest section radius. Without it nothing resists a
+steady sideways force (the rudder's, below) and the boat would slide sideways
+ever faster.
+
 Steering (not in the paper): a crew holds its course; a coxless four through
 its foot-steered rudder. With unequal seats a sweep boat feels a mean yaw
 moment and would otherwise turn in circles, so its global surge never
@@ -101,6 +108,7 @@ class Hydrodynamics:
         area, span, self.fin_x, self.fin_z = fin
         lift_slope = np.pi * (2.0 * span ** 2 / area) / 2.0 if area > 0 else 0.0
         self.fin_coefficient = 0.5 * rho * area * lift_slope      # N s^2/m^2 per (m/s)^2
+        self.hull_lift_coefficient = 0.5 * rho * np.pi * shape.section_radius ** 2   # N s^2/m^2
         self.x_s, self.dx = shape.station_x()
         self.a_s = shape.station_radius(self.x_s)
         self.centres = np.stack([self.x_s, 0.0 * self.x_s, shape.centre_z + 0.0 * self.x_s], -1)
@@ -180,7 +188,8 @@ class Hydrodynamics:
             yaw = np.arctan2(rotation[..., 1, 0], rotation[..., 0, 0])
             F_fin = F_fin + (-K_psi * yaw - C_psi * r) / self.fin_x
         zero = 0.0 * R_drag
-        f_boat = damp[..., :3] + np.stack([-R_drag, F_fin, zero], -1)
+        F_hull = -self.hull_lift_coefficient * np.abs(u) * v
+        f_boat = damp[..., :3] + np.stack([-R_drag, F_fin + F_hull, zero], -1)
         m_boat = damp[..., 3:] + np.stack([-self.fin_z * F_fin, zero, self.fin_x * F_fin], -1)
         force = hs["force"] + matvec(rotation, f_boat)
         moment = hs["moment"] + matvec(rotation, m_boat)
