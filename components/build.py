@@ -1,0 +1,132 @@
+"""Construct the four units from a nested scenario dict (model.md sections 2-5).
+
+Shared by orchestrator/boat.py (the reference engine) and by the FMU adapters
+of components/fmi/, which rebuild the same nested dict from their FMI
+parameters: the units are built by one piece of code whichever engine runs
+them. Only numpy and the components package are needed here, so every FMU
+can carry it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import stroke
+from .anthropometry import DE_LEVA
+from .hull import Hull
+from .hull_shape import HullShape
+from .hydrodynamics import Hydrodynamics
+from .oars import Oars
+from .rowers import Rowers, Seat, Technique
+
+DEG = np.pi / 180.0
+
+
+def drive_time_law(sc):
+    t = sc["technique"]
+    return (t["drive_time_intercept"], t["drive_time_slope"])
+
+
+def period_and_drive_time(sc):
+    """Stroke period T and drive time tau_a (s)."""
+    period = float(stroke.stroke_period(sc["technique"]["cadence"]))
+    return period, float(stroke.drive_time(period, *drive_time_law(sc)))
+
+
+def section_radius_for(length, fullness, stations, volume):
+    """a0 whose strip-sum semicircle volume equals ``volume`` (m^3)."""
+    unit = HullShape(length, 1.0, fullness, 0.0, 0.0, 1.0, stations)
+    x, dx = unit.station_x()
+    return float(np.sqrt(volume / np.sum(0.5 * np.pi * unit.station_radius(x) ** 2 * dx)))
+
+
+def hull_shape(sc) -> HullShape:
+    h, w = sc["hull"], sc["water"]
+    a0 = section_radius_for(h["length"], h["fullness"], h["stations"],
+                            h["design_displacement"] / w["density"])
+    return HullShape(h["length"], a0, h["fullness"], h["centre_z"], h["midship_x"],
+                     h["freeboard"], h["stations"])
+
+
+def seat_values(sc, key):
+    """Per-seat value of crew/technique ``key``, with [seat.N] overrides."""
+    table = "crew" if key == "mass" else "technique"
+    return [sc["seat"][str(n)].get(key, sc[table][key]) for n in range(1, len(sc["seat"]) + 1)]
+
+
+def seat_sides(sc, n):
+    """Oarlock sides of seat n (1-based): (+1, -1) sculler, (+1,) port, (-1,) starboard."""
+    if sc["boat"]["rig"] == "scull":
+        return (1.0, -1.0)
+    return (1.0,) if sc["seat"][str(n)]["side"] == "port" else (-1.0,)
+
+
+def oarlock_layout(sc):
+    """Per oarlock: pin position (boat frame, m), owning seat index, force share."""
+    r = sc["rigging"]
+    half_span = 0.5 * r["span"] if sc["boat"]["rig"] == "scull" else r["spread"]
+    z_pin = r["seat_height"] + r["oarlock_height"]
+    positions, owner, share = [], [], []
+    for n in range(1, len(sc["seat"]) + 1):
+        sides = seat_sides(sc, n)
+        for side in sides:
+            positions.append((sc["seat"][str(n)]["oarlock_x"], side * half_span, z_pin))
+            owner.append(n - 1)
+            share.append(1.0 / len(sides))
+    return positions, owner, share
+
+
+def hand_radius(sc):
+    r = sc["rigging"]
+    return r["inboard"] - r["hand_offset"]
+
+
+def build_rowers(sc) -> Rowers:
+    r, c, t = sc["rigging"], sc["crew"], sc["technique"]
+    half_span = 0.5 * r["span"] if sc["boat"]["rig"] == "scull" else r["spread"]
+    z_pin = r["seat_height"] + r["oarlock_height"]
+    seats = []
+    for n, m in enumerate(seat_values(sc, "mass"), start=1):
+        s = sc["seat"][str(n)]
+        seats.append(Seat(mass=m, stature=c["stature"], oarlock_x=s["oarlock_x"],
+                          sides=seat_sides(sc, n), oarlock_y=half_span, oarlock_z=z_pin,
+                          seat_z=r["seat_height"], hip_height=c["hip_height"],
+                          stretcher_drop=r["stretcher_drop"], hand_radius=hand_radius(sc),
+                          sweep_hand_gap=r.get("sweep_hand_gap", 0.0)))
+    technique = Technique(
+        catch_angle=t["catch_angle"] * DEG, slide=t["slide"],
+        trunk_angle_catch=t["trunk_angle_catch"] * DEG,
+        trunk_angle_finish=t["trunk_angle_finish"] * DEG,
+        reach_catch=t["reach_catch"], reach_finish=t["reach_finish"],
+        ankle_offset_catch=t["ankle_offset_catch"],
+        legs=_window(t["legs"]), trunk=_window(t["trunk"]), arms=_window(t["arms"]))
+    return Rowers(seats, technique, DE_LEVA[c["sex"]], t["cadence"], drive_time_law(sc))
+
+
+def build_oars(sc) -> Oars:
+    r, c, t = sc["rigging"], sc["crew"], sc["technique"]
+    positions, owner, share = oarlock_layout(sc)
+    n_oar, n_seat = len(positions), len(sc["seat"])
+    return Oars(positions, [r["oar_length"]] * n_oar, [hand_radius(sc)] * n_oar, share, owner,
+                seat_values(sc, "fx_max"), [t["fx_min"]] * n_seat, [t["fz_max"]] * n_seat,
+                [t["fz_min"]] * n_seat, t["peak_fraction"], t["cadence"], drive_time_law(sc),
+                balance=(c["balance_stiffness"], c["balance_damping"]))
+
+
+def build_hydrodynamics(sc) -> Hydrodynamics:
+    hd, w, fin = sc["hydrodynamics"], sc["water"], sc["hull"]["fin"]
+    period, _ = period_and_drive_time(sc)
+    return Hydrodynamics(
+        hull_shape(sc), w["density"], w["gravity"], w["kinematic_viscosity"],
+        hd["form_factor"], hd["reference_speed"], hd["shape_drag_coefficient"],
+        hd["wave_drag_coefficient"], hd["drag_scale"], hd["heave_added_mass_coefficient"],
+        hd["sway_added_mass_coefficient"], hd["sway_damping_coefficient"],
+        frequency=2.0 * np.pi / period,
+        fin=(fin["area"], fin["span"], fin["x"], fin["z"]))
+
+
+def build_hull(sc) -> Hull:
+    return Hull(sc["hull"]["mass"], sc["hull"]["radii_of_gyration"], sc["water"]["gravity"])
+
+
+def _window(w):
+    return ((w[0], w[1]), (w[2], w[3]))
