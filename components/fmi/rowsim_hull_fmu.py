@@ -1,0 +1,126 @@
+"""Hull FMU: Newton-Euler of hull plus crew (components/hull.py), integrated
+across each macro step.
+
+State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
+(m/s, global) and omega (rad/s, global). Over a communication step
+[t, t + h] the FMU integrates its state with ``substeps`` classical RK4
+steps, holding its inputs at the values the master set (zero-order hold).
+The added-mass matrix is an input: the hull adds it to its own 6 x 6
+acceleration system (Hull.accelerations), so the added-mass force is
+treated implicitly inside this unit and no algebraic loop crosses FMUs.
+
+Inputs: the crew's mass moments (Rowers FMU, boat frame about G), the oars'
+force and moment (Oars FMU, boat frame, about G), the water force and moment
+(Hydrodynamics FMU, global, about G) and the added-mass matrix (global).
+Outputs: pose, surge_velocity (global X velocity of G) and the other global
+velocities, boat-frame velocities, roll and roll_rate.
+Get/set FMU state saves the whole state vector, so a master can roll back.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from components import build as _build
+from components.fmi.adapter import AXES, RowsimSlave
+from components.fmi.rowsim_hydro_fmu import AM_UNITS
+
+PAIRS = [a + b for a in AXES for b in AXES]
+STATE = [("surge", "m", "X of the hull's centre of gravity G, global"),
+         ("sway", "m", "Y of G, global"), ("heave", "m", "Z of G, global"),
+         ("yaw", "rad", "yaw angle psi"), ("pitch", "rad", "pitch angle theta (bow down positive)"),
+         ("roll", "rad", "roll angle phi (port side up positive)"),
+         ("surge_velocity", "m/s", "global X velocity of G"),
+         ("sway_velocity", "m/s", "global Y velocity of G"),
+         ("heave_velocity", "m/s", "global Z velocity of G"),
+         ("angular_velocity_x", "rad/s", "angular velocity, global x"),
+         ("angular_velocity_y", "rad/s", "angular velocity, global y"),
+         ("angular_velocity_z", "rad/s", "angular velocity, global z")]
+
+
+class RowsimHull(RowsimSlave):
+    UNIT = "hull"
+    description = "rowsim hull unit: 6-DOF Newton-Euler of hull plus crew (components/hull.py)"
+    PARAMETER_PREFIXES = ("hull.mass", "hull.radii_of_gyration", "water.gravity")
+
+    def declare(self):
+        self._parameter("substeps", 1)
+        self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
+                       for n, u, d in STATE]
+        i = "input"
+        self.i_mass = self.real("crew_mass", i, "kg", "total crew mass", start=60.0)
+        self.i_s = self.vector("s", i, "kg.m", "crew first mass moment, boat frame")
+        self.i_s1 = self.vector("s1", i, "kg.m/s", "time derivative of s")
+        self.i_s2 = self.vector("s2", i, "kg.m/s2", "second time derivative of s")
+        self.i_sxx = self.vector("sxx", i, "kg.m2", "crew second mass moment", PAIRS)
+        self.i_sxv = self.vector("sxv", i, "kg.m2/s", "sum m x x'^T", PAIRS)
+        self.i_sxa = self.vector("sxa", i, "kg.m2/s2", "sum m x cross x''")
+        self.i_of = self.vector("oar_force", i, "N", "oars' force, boat frame")
+        self.i_om = self.vector("oar_moment", i, "N.m", "oars' moment about G, boat frame")
+        self.i_wf = self.vector("water_force", i, "N", "water force, global")
+        self.i_wm = self.vector("water_moment", i, "N.m", "water moment about G, global")
+        self.i_am = [self.real(f"added_mass_{a}{b}", i, AM_UNITS[a - 1][b - 1],
+                               f"added-mass matrix entry ({a}, {b}), global, about G")
+                     for a in range(1, 7) for b in range(1, 7)]
+        o = "output"
+        self.i_state = [self.real(n, o, u, d) for n, u, d in STATE]
+        self.i_vb = self.vector("velocity_boat", o, "m/s", "velocity of G, boat frame")
+        self.i_wb = self.vector("angular_velocity_boat", o, "rad/s", "angular velocity, boat frame")
+        self.i_roll_rate = self.real("roll_rate", o, "rad/s", "roll rate (boat-frame x angular velocity)")
+        self.y = None
+
+    def build(self, sc):
+        return _build.build_hull(sc)
+
+    def on_built(self):
+        self.y = np.array([self.r[i] for i in self.i_init])
+
+    def _inputs(self):
+        r = self.r
+        g = lambda idx: np.array([r[i] for i in idx])
+        crew = {"mass": r[self.i_mass], "s": g(self.i_s), "s1": g(self.i_s1), "s2": g(self.i_s2),
+                "sxx": g(self.i_sxx).reshape(3, 3), "sxv": g(self.i_sxv).reshape(3, 3),
+                "sxa": g(self.i_sxa)}
+        return (crew, g(self.i_of), g(self.i_om), g(self.i_wf), g(self.i_wm),
+                g(self.i_am).reshape(6, 6))
+
+    def advance(self, t, h):
+        if not self._built:
+            self._refresh()
+        hull = self.component
+        args = self._inputs()
+
+        def f(y):
+            return hull.derivative(y, *hull.accelerations(y, *args))
+
+        n = max(int(self.params["substeps"]), 1)
+        dt = h / n
+        y = self.y
+        for _ in range(n):
+            k1 = f(y)
+            k2 = f(y + 0.5 * dt * k1)
+            k3 = f(y + 0.5 * dt * k2)
+            k4 = f(y + dt * k3)
+            y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if not np.all(np.isfinite(y)) or abs(y[5]) >= 0.5 * math.pi:
+            self.log(f"hull state left the physical range at t = {t + h:.4f} s "
+                     f"(roll {y[5]:.3g} rad)")
+            return False
+        self.y = y
+        return True
+
+    def evaluate(self):
+        r = self.r
+        R, vb, wb = self.component.boat_velocities(self.y)
+        for i, v in zip(self.i_state, self.y.tolist()):
+            r[i] = v
+        for i, v in zip(self.i_vb + self.i_wb, vb.tolist() + wb.tolist()):
+            r[i] = v
+        r[self.i_roll_rate] = float(wb[0])
+
+    def internal_state(self):
+        return None if self.y is None else self.y.tolist()
+
+    def set_internal_state(self, s):
+        self.y = None if s is None else np.array(s)

@@ -1,0 +1,61 @@
+"""Hydrodynamics FMU: resistance, hydrostatics, radiation (components/hydrodynamics.py).
+
+Inputs: the hull's centre of gravity G (surge, sway, heave; m, global), its
+Euler angles yaw, pitch, roll (rad) and its boat-frame velocities
+velocity_boat (m/s) and angular_velocity_boat (rad/s).
+Outputs: water force and moment about G (global frame), without the
+added-mass terms, and the 6 x 6 added-mass matrix added_mass_ij (global,
+about G; i, j = 1..6 over surge, sway, heave, then rotations about global
+x, y, z) that the hull unit includes in its own acceleration system, so the
+added-mass coupling forms no algebraic loop between the FMUs.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from components import build as _build
+from components.fmi.adapter import RowsimSlave
+from components.hull import rotation_matrix
+
+AM_UNITS = [["kg"] * 3 + ["kg.m"] * 3] * 3 + [["kg.m"] * 3 + ["kg.m2"] * 3] * 3
+
+
+class RowsimHydrodynamics(RowsimSlave):
+    UNIT = "hydrodynamics"
+    description = "rowsim hydrodynamics unit: water forces and added mass (components/hydrodynamics.py)"
+    PARAMETER_PREFIXES = ("hull", "water", "hydrodynamics", "technique.cadence")
+
+    def declare(self):
+        i = "input"
+        self.i_pos = [self.real(n, i, "m", f"{n} of the hull's centre of gravity G, global")
+                      for n in ("surge", "sway", "heave")]
+        self.i_ang = [self.real(n, i, "rad", f"hull {n} angle") for n in ("yaw", "pitch", "roll")]
+        self.i_v = self.vector("velocity_boat", i, "m/s", "velocity of G, boat frame")
+        self.i_w = self.vector("angular_velocity_boat", i, "rad/s", "hull angular velocity, boat frame")
+        self.i_force = self.vector("water_force", "output", "N", "water force on the hull, global")
+        self.i_moment = self.vector("water_moment", "output", "N.m", "water moment about G, global")
+        self.i_am = [self.real(f"added_mass_{a}{b}", "output", AM_UNITS[a - 1][b - 1],
+                               f"added-mass matrix entry ({a}, {b}), global, about G")
+                     for a in range(1, 7) for b in range(1, 7)]
+        self.i_res = self.real("resistance", "output", "N", "surge resistance")
+        self.i_wet = self.real("wetted_area", "output", "m2", "wetted hull surface")
+
+    def build(self, sc):
+        return _build.build_hydrodynamics(sc)
+
+    def on_built(self):
+        self.out_vrs = self.i_force + self.i_moment + self.i_am + [self.i_res, self.i_wet]
+
+    def evaluate(self):
+        r = self.r
+        pos = np.array([r[i] for i in self.i_pos])
+        R = rotation_matrix(*[r[i] for i in self.i_ang])
+        vb = np.array([r[i] for i in self.i_v])
+        wb = np.array([r[i] for i in self.i_w])
+        hd = self.component
+        w = hd.loads(pos, R, vb, wb)
+        A = hd.added_mass_global(R)
+        vals = np.concatenate([w["force"], w["moment"], np.ravel(A),
+                               [w["resistance"], w["wetted_area"]]])
+        for i, v in zip(self.out_vrs, vals.tolist()):
+            r[i] = v

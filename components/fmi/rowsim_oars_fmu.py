@@ -1,0 +1,50 @@
+"""Oars FMU: oarlock force curves and lever relations (components/oars.py).
+
+Inputs: per oarlock the hand position hand_k (m, boat frame); roll (rad) and
+roll_rate (rad/s, boat-frame x angular velocity) for the crew balance.
+Outputs: the oars' force and moment on boat plus crew (boat frame, about
+G; the moment includes the crew-balance moment) and per oarlock the
+oarlock force oarlock_force_k (N, boat frame).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from components import build as _build
+from components.fmi.adapter import MAX_OARLOCKS, RowsimSlave
+
+
+class RowsimOars(RowsimSlave):
+    UNIT = "oars"
+    description = "rowsim oar unit: oarlock forces, blade and hand forces (components/oars.py)"
+    PARAMETER_PREFIXES = ("boat", "rigging", "seat", "crew", "technique")
+
+    def declare(self):
+        self.i_hand = [self.vector(f"hand_{k}", "input", "m", f"hand position of oarlock {k}, boat frame")
+                       for k in range(1, MAX_OARLOCKS + 1)]
+        self.i_roll = self.real("roll", "input", "rad", "hull roll angle")
+        self.i_roll_rate = self.real("roll_rate", "input", "rad/s", "hull roll rate, boat-frame x")
+        self.i_force = self.vector("force", "output", "N", "oars' force on boat plus crew, boat frame")
+        self.i_moment = self.vector("moment", "output", "N.m",
+                                    "oars' and crew balance moment about G, boat frame")
+        self.i_oarlock = [self.vector(f"oarlock_force_{k}", "output", "N",
+                                      f"oarlock force of oarlock {k}, boat frame")
+                          for k in range(1, MAX_OARLOCKS + 1)]
+
+    def build(self, sc):
+        return _build.build_oars(sc)
+
+    def on_built(self):
+        self.n_oar = self.component.oarlock_position.shape[0]
+        if self.n_oar > MAX_OARLOCKS:
+            raise ValueError(f"{self.n_oar} oarlocks, this FMU carries at most {MAX_OARLOCKS}")
+        self.hand_vrs = sum(self.i_hand[:self.n_oar], [])
+        self.out_vrs = self.i_force + self.i_moment + sum(self.i_oarlock[:self.n_oar], [])
+
+    def evaluate(self):
+        r = self.r
+        hands = np.array([r[i] for i in self.hand_vrs]).reshape(self.n_oar, 3)
+        o = self.component.loads(self.time, hands, r[self.i_roll], r[self.i_roll_rate])
+        vals = np.concatenate([o["force"], o["moment"], np.ravel(o["oarlock_force"])])
+        for i, v in zip(self.out_vrs, vals.tolist()):
+            r[i] = v

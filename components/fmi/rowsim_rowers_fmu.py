@@ -1,0 +1,56 @@
+"""Rowers FMU: the crew's prescribed motion (components/rowers.py) as FMI outputs.
+
+No inputs. Outputs (boat frame, about the hull's G): crew mass; the mass
+moments s = sum m x, s1, s2 (its time derivatives), sxx = sum m x x^T,
+sxv = sum m x x'^T, sxa = sum m x x x''; per oarlock k the hand position
+hand_k (m) and the oar angle oar_angle_k (rad). Oarlocks beyond the boat's
+are zero.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from components import build as _build
+from components.fmi.adapter import AXES, MAX_OARLOCKS, RowsimSlave
+
+PAIRS = [a + b for a in AXES for b in AXES]
+
+
+class RowsimRowers(RowsimSlave):
+    UNIT = "rowers"
+    description = "rowsim rower unit: crew mass moments and hand positions (components/rowers.py)"
+    PARAMETER_PREFIXES = ("boat", "rigging", "seat", "crew", "technique")
+
+    def declare(self):
+        o = "output"
+        self.i_mass = self.real("crew_mass", o, "kg", "total crew mass")
+        self.i_s = self.vector("s", o, "kg.m", "first mass moment sum m x of the crew, boat frame about G")
+        self.i_s1 = self.vector("s1", o, "kg.m/s", "time derivative of s")
+        self.i_s2 = self.vector("s2", o, "kg.m/s2", "second time derivative of s")
+        self.i_sxx = self.vector("sxx", o, "kg.m2", "second mass moment sum m x x^T", PAIRS)
+        self.i_sxv = self.vector("sxv", o, "kg.m2/s", "sum m x x'^T", PAIRS)
+        self.i_sxa = self.vector("sxa", o, "kg.m2/s2", "sum m x cross x''")
+        self.i_hand = [self.vector(f"hand_{k}", o, "m", f"hand (grip centre) position of oarlock {k}, boat frame")
+                       for k in range(1, MAX_OARLOCKS + 1)]
+        self.i_angle = [self.real(f"oar_angle_{k}", o, "rad",
+                                  f"oar angle of oarlock {k}, positive with the handle towards the bow")
+                        for k in range(1, MAX_OARLOCKS + 1)]
+
+    def build(self, sc):
+        return _build.build_rowers(sc)
+
+    def on_built(self):
+        self.n_oar = self.component.n_oarlocks
+        if self.n_oar > MAX_OARLOCKS:
+            raise ValueError(f"{self.n_oar} oarlocks, this FMU carries at most {MAX_OARLOCKS}")
+        self.vrs = np.array(self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv + self.i_sxa
+                            + sum(self.i_hand[:self.n_oar], []) + self.i_angle[:self.n_oar])
+
+    def evaluate(self):
+        m = self.component.moments(self.time)
+        r = self.r
+        r[self.i_mass] = float(m["mass"])
+        vals = np.concatenate([m["s"], m["s1"], m["s2"], np.ravel(m["sxx"]), np.ravel(m["sxv"]),
+                               m["sxa"], np.ravel(m["hands"]), m["oar_angle"]])
+        for i, v in zip(self.vrs.tolist(), vals.tolist()):
+            r[i] = v
