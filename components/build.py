@@ -114,7 +114,7 @@ def build_oars(sc) -> Oars:
 
 def build_hydrodynamics(sc) -> Hydrodynamics:
     hd, w, fin = sc["hydrodynamics"], sc["water"], sc["hull"]["fin"]
-    period, _ = period_and_drive_time(sc)
+    period = float(stroke.stroke_period(sc["technique"]["cadence"]))
     return Hydrodynamics(
         hull_shape(sc), w["density"], w["gravity"], w["kinematic_viscosity"],
         hd["form_factor"], hd["reference_speed"], hd["shape_drag_coefficient"],

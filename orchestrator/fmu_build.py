@@ -1,0 +1,112 @@
+"""Build the four units' FMUs (FMI 2.0 co-simulation) with pythonfmu.
+
+Each FMU carries its adapter script (components/fmi/rowsim_*_fmu.py, unique
+module names), the whole ``components`` package it builds its unit from, and
+rowsim_parameters.json, the default values of its FMI parameters (the LW1x
+boat file, with the sweep-only rigging values of the M4- file); a boat
+file's values are bound to the parameters from outside (orchestrator/ssp.py).
+pythonfmu 0.7.0 writes no units, so the build adds the SI unit of every real
+variable to modelDescription.xml (unit attributes and UnitDefinitions).
+"""
+from __future__ import annotations
+
+import contextlib
+import importlib
+import io
+import json
+import os
+import shutil
+import sys
+import tempfile
+import zipfile
+import xml.etree.ElementTree as ET
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+COMPONENTS = os.path.join(ROOT, "components")
+FMI_DIR = os.path.join(COMPONENTS, "fmi")
+STUDIES = os.path.join(ROOT, "studies")
+
+# unit name -> (script module, class, canGetAndSetFMUstate)
+UNITS = {
+    "Hull": ("rowsim_hull_fmu", "RowsimHull", True),
+    "Rowers": ("rowsim_rowers_fmu", "RowsimRowers", True),
+    "Oars": ("rowsim_oars_fmu", "RowsimOars", True),
+    "Hydrodynamics": ("rowsim_hydro_fmu", "RowsimHydrodynamics", True),
+}
+
+
+def fmu_file_name(unit):
+    return f"{UNITS[unit][1]}.fmu"
+
+
+def default_parameters():
+    """Flat defaults: LW1x values, plus the M4- file's for keys only a sweep boat has."""
+    from components.fmi.adapter import flatten
+    from . import scenario
+    lw = flatten(scenario.load(os.path.join(STUDIES, "lw1x_race.toml")))
+    m4 = flatten(scenario.load(os.path.join(STUDIES, "m4_race.toml")))
+    for k, v in m4.items():
+        lw.setdefault(k, v)
+    return lw
+
+
+def _instance(module, cls, resources):
+    if FMI_DIR not in sys.path:
+        sys.path.insert(0, FMI_DIR)
+    mod = importlib.import_module(f"components.fmi.{module}")
+    return getattr(mod, cls)(instance_name="build", resources=resources)
+
+
+def build_all(out="fmus", units=None):
+    """Write one FMU per unit into ``out``; returns {unit: path}."""
+    from pythonfmu.builder import FmuBuilder
+    os.makedirs(out, exist_ok=True)
+    paths = {}
+    with tempfile.TemporaryDirectory(prefix="rowsim-fmu-") as tmp:
+        params = os.path.join(tmp, "rowsim_parameters.json")
+        with open(params, "w") as fh:
+            json.dump(default_parameters(), fh, indent=1)
+        for unit in units or UNITS:
+            module, cls, state = UNITS[unit]
+            script = os.path.join(FMI_DIR, f"{module}.py")
+            dest = os.path.join(out, fmu_file_name(unit))
+            with contextlib.redirect_stdout(io.StringIO()):
+                FmuBuilder.build_FMU(script, dest=dest, project_files=[COMPONENTS, params],
+                                     canGetAndSetFMUstate=state,
+                                     canHandleVariableCommunicationStepSize=True)
+            _add_units(dest, _instance(module, cls, tmp).units)
+            paths[unit] = dest
+    return paths
+
+
+def _add_units(path, units):
+    """Rewrite modelDescription.xml inside ``path`` with unit attributes."""
+    with zipfile.ZipFile(path) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    root = ET.fromstring(items["modelDescription.xml"])
+    used = set()
+    for sv in root.iter("ScalarVariable"):
+        real = sv.find("Real")
+        u = units.get(sv.get("name"))
+        if real is not None and u and u != "1":
+            real.set("unit", u)
+            used.add(u)
+    defs = ET.Element("UnitDefinitions")
+    for u in sorted(used):
+        ET.SubElement(defs, "Unit", name=u)
+    children = list(root)
+    pos = next(i for i, c in enumerate(children) if c.tag == "CoSimulation") + 1
+    root.insert(pos, defs)
+    ET.indent(root)
+    items["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    tmp = path + ".tmp"
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        for n, data in items.items():
+            z.writestr(n, data)
+    os.replace(tmp, path)
+
+
+def validate(path):
+    """fmpy's validator problems for one FMU (empty list: none)."""
+    from fmpy.validation import validate_fmu
+    return validate_fmu(path)
