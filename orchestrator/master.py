@@ -1,0 +1,348 @@
+"""A general master algorithm for FMI 2.0 co-simulation FMUs (loaded with fmpy).
+
+Three separate pieces, as in libcosim:
+
+- ``Slave``: one FMU instance (load, check, instantiate, batched get/set);
+- algorithms: ``Jacobi`` (every unit steps from the same communication point
+  with the inputs of the previous one) and ``GaussSeidel`` (units step in
+  the system's component order, each fed the newest outputs of the units
+  before it);
+- ``Execution``: couples the slaves of an SSP ``System`` by its connections,
+  initialises them, steps them with a fixed macro step, and feeds
+  ``observers`` (``TimeSeries``, ``LastValue``) after every step.
+
+Per step every unit gets one batched set and one batched get per variable
+type (only the connected or observed variables), and one doStep. Nothing
+here is specific to rowing: tests/test_master.py runs two coupled
+mass-spring FMUs against the exact solution.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import tempfile
+import time
+import zipfile
+from collections import defaultdict
+
+from .ssp import InputError, System
+
+TYPES = ("Real", "Integer", "Boolean", "String")
+
+
+class StepFailed(Exception):
+    """A unit's doStep returned an error status."""
+
+    def __init__(self, unit, t, status):
+        self.unit, self.t, self.status = unit, t, status
+        super().__init__(f"unit {unit} failed its doStep at t = {t:.6g} s with status {status}")
+
+
+class Slave:
+    """One FMU instance. ``path``: the .fmu file; ``origin``: the file to name in errors."""
+
+    def __init__(self, name, path, origin=None):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        self.name = name
+        self.origin = origin or path
+        where = f"{self.origin}" if origin is None else f"{self.origin} ({os.path.basename(path)})"
+        if not os.path.exists(path):
+            raise InputError(where, name, "FMU file does not exist")
+        if not zipfile.is_zipfile(path):
+            raise InputError(where, name, "FMU is not a zip archive")
+        with zipfile.ZipFile(path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                raise InputError(where, f"{name}: modelDescription.xml", "missing from the FMU")
+        try:
+            md = read_model_description(path, validate=False)
+        except Exception as exc:
+            raise InputError(where, f"{name}: modelDescription.xml", f"cannot be read ({exc})") from None
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise InputError(where, name, "not an FMI 2.0 co-simulation FMU")
+        self.md = md
+        self.variables = {v.name: v for v in md.modelVariables}
+        self.unzipdir = tempfile.mkdtemp(prefix=f"rowsim-{name}-")
+        with zipfile.ZipFile(path) as z:
+            z.extractall(self.unzipdir)
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu.instantiate()
+        self.can_state = bool(md.coSimulation.canGetAndSetFMUstate)
+        self.call_time = 0.0
+        self.calls = 0
+
+    def variable(self, vname, where):
+        v = self.variables.get(vname)
+        if v is None:
+            raise InputError(where, f"{self.name}.{vname}", f"no variable {vname!r} in FMU {self.name}")
+        return v
+
+    def set_values(self, values: dict, where):
+        """Set {name: value}, batched by type (parameters and start values)."""
+        by = defaultdict(lambda: ([], []))
+        for n, val in values.items():
+            v = self.variable(n, where)
+            by[v.type][0].append(v.valueReference)
+            by[v.type][1].append(val)
+        f = self.fmu
+        for typ, (vrs, vals) in by.items():
+            {"Real": f.setReal, "Integer": f.setInteger, "Boolean": f.setBoolean,
+             "String": f.setString}[typ](vrs, vals)
+
+    def free(self):
+        try:
+            self.fmu.terminate()
+            self.fmu.freeInstance()
+        except Exception:
+            pass
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+class _Batch:
+    """Preallocated ctypes arrays for one batched get or set of one type."""
+
+    def __init__(self, slave, typ, vrs):
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real
+        ctype = {"Real": fmi2Real, "Integer": fmi2Integer, "Boolean": fmi2Boolean}[typ]
+        self.slave, self.typ, self.n = slave, typ, len(vrs)
+        self.vr = (ctypes.c_uint * self.n)(*vrs)
+        self.values = (ctype * self.n)()
+        f = slave.fmu
+        self.get_fn = {"Real": f.fmi2GetReal, "Integer": f.fmi2GetInteger,
+                       "Boolean": f.fmi2GetBoolean}[typ]
+        self.set_fn = {"Real": f.fmi2SetReal, "Integer": f.fmi2SetInteger,
+                       "Boolean": f.fmi2SetBoolean}[typ]
+
+    def get(self):
+        self.get_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+        return self.values
+
+    def set(self, values):
+        self.values[:] = values
+        self.set_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+
+
+class Jacobi:
+    """All units step from t with inputs from the outputs at t."""
+    name = "jacobi"
+
+    def step(self, ex, t, h):
+        for u in ex.order:
+            ex.set_inputs(u)
+        for u in ex.order:
+            ex.do_step(u, t, h)
+        for u in ex.order:
+            ex.get_outputs(u)
+
+
+class GaussSeidel:
+    """Units step in the system's order, each with the newest outputs available."""
+    name = "gauss-seidel"
+
+    def step(self, ex, t, h):
+        for u in ex.order:
+            ex.set_inputs(u)
+            ex.do_step(u, t, h)
+            ex.get_outputs(u)
+
+
+ALGORITHMS = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
+
+
+class TimeSeries:
+    """Records variables (``unit.variable`` names) at every communication point."""
+
+    def __init__(self, names):
+        self.names = list(names)
+        self.t = []
+        self.rows = []
+
+    def observe(self, ex, t):
+        self.t.append(t)
+        self.rows.append([ex.value(n) for n in self.names])
+
+
+class LastValue:
+    def __init__(self, names):
+        self.names = list(names)
+        self.values = {}
+
+    def observe(self, ex, t):
+        self.values = {n: ex.value(n) for n in self.names}
+
+
+class Execution:
+    """Runs a System whose component sources are FMU files under ``folder``.
+
+    parameters: the system's bound values, overridden by ``overrides``
+    {component: {name: value}}. ``observed``: ``unit.variable`` names that
+    observers may read (added to each unit's batched get).
+    """
+
+    def __init__(self, system: System, folder, algorithm="jacobi", origin=None,
+                 overrides=None, observed=()):
+        self.system = system
+        self.origin = origin or folder
+        if algorithm not in ALGORITHMS:
+            raise InputError(self.origin, "master", f"unknown algorithm {algorithm!r}")
+        self.algorithm = ALGORITHMS[algorithm]()
+        self.slaves = {}
+        self.order = [c.name for c in system.components]
+        self.observers = []
+        self.time = system.start_time
+        self.master_time = 0.0
+        self.steps = 0
+        try:
+            for c in system.components:
+                self.slaves[c.name] = Slave(c.name, os.path.join(folder, c.source), origin)
+            self._wire(overrides or {}, observed)
+        except BaseException:
+            self.free()
+            raise
+
+    # ----------------------------------------------------------- wiring
+    def _wire(self, overrides, observed):
+        where = self.origin
+        outs = {u: defaultdict(list) for u in self.order}     # unit -> type -> [vr]
+        pos = {}                                             # (unit, name) -> (type, index)
+        ins = {u: defaultdict(list) for u in self.order}      # unit -> type -> [(vr, src key)]
+        self.params = {}
+        for c in self.system.components:
+            p = {n: v for n, (t, v) in c.parameters.items()}
+            p.update(overrides.get(c.name, {}))
+            for n in p:
+                self.slaves[c.name].variable(n, f"{where}: {c.name} parameter binding")
+            self.params[c.name] = p
+
+        def need_output(unit, vname, context):
+            key = (unit, vname)
+            if key not in pos:
+                v = self.slaves[unit].variable(vname, context)
+                if v.type == "String":
+                    raise InputError(where, f"{unit}.{vname}", "String connections are not supported")
+                lst = outs[unit][v.type]
+                pos[key] = (v.type, len(lst))
+                lst.append(v.valueReference)
+            return pos[key]
+
+        for k in self.system.connections:
+            ctx = f"{where}: connection {k.start_element}.{k.start_connector} -> " \
+                  f"{k.end_element}.{k.end_connector}"
+            try:
+                typ, _ = need_output(k.start_element, k.start_connector, where)
+                dst = self.slaves[k.end_element].variable(k.end_connector, where)
+            except InputError as exc:
+                raise InputError(where, f"connection {k.start_element}.{k.start_connector} -> "
+                                        f"{k.end_element}.{k.end_connector}", exc.message) from None
+            if self.slaves[k.start_element].variables[k.start_connector].causality not in ("output",):
+                raise InputError(where, f"{k.start_element}.{k.start_connector}",
+                                 "a connection must start at an output")
+            if dst.causality != "input":
+                raise InputError(where, f"{k.end_element}.{k.end_connector}",
+                                 "a connection must end at an input")
+            if dst.type != typ:
+                raise InputError(where, f"{k.end_element}.{k.end_connector}",
+                                 f"type {dst.type} does not match {typ}")
+            ins[k.end_element][typ].append((dst.valueReference, (k.start_element, k.start_connector)))
+        for n in observed:
+            unit, _, vname = n.partition(".")
+            if unit not in self.slaves:
+                raise InputError(where, n, f"no component named {unit!r}")
+            need_output(unit, vname, where)
+        self.pos = pos
+        self.get_batches = {u: [(t, _Batch(self.slaves[u], t, vrs)) for t, vrs in outs[u].items()]
+                            for u in self.order}
+        self.buffers = {u: {t: [0.0] * len(vrs) for t, vrs in outs[u].items()} for u in self.order}
+        self.set_batches = {}
+        for u in self.order:
+            lst = []
+            for t, pairs in ins[u].items():
+                src = [(s[0], pos[s][1]) for _, s in pairs]
+                lst.append((t, _Batch(self.slaves[u], t, [vr for vr, _ in pairs]), src))
+            self.set_batches[u] = lst
+
+    # ----------------------------------------------------------- per step
+    def value(self, name):
+        unit, _, vname = name.partition(".")
+        t, i = self.pos[(unit, vname)]
+        return self.buffers[unit][t][i]
+
+    def get_outputs(self, u):
+        s = self.slaves[u]
+        start = time.perf_counter()
+        for t, b in self.get_batches[u]:
+            self.buffers[u][t] = list(b.get())
+        s.call_time += time.perf_counter() - start
+        s.calls += len(self.get_batches[u])
+
+    def set_inputs(self, u):
+        s = self.slaves[u]
+        bufs = self.buffers
+        for t, b, src in self.set_batches[u]:
+            vals = [bufs[su][t][i] for su, i in src]
+            start = time.perf_counter()
+            b.set(vals)
+            s.call_time += time.perf_counter() - start
+            s.calls += 1
+
+    def do_step(self, u, t, h):
+        from fmpy.fmi1 import FMICallException
+        s = self.slaves[u]
+        start = time.perf_counter()
+        try:
+            s.fmu.doStep(t, h)
+        except FMICallException as exc:
+            label = ["ok", "warning", "discard", "error", "fatal", "pending"]
+            raise StepFailed(u, t, label[exc.status] if 0 <= exc.status < 6 else exc.status) from None
+        s.call_time += time.perf_counter() - start
+        s.calls += 1
+
+    # ------------------------------------------------------------- running
+    def initialize(self, stop_time=None):
+        """Parameters, initialization mode, inputs propagated to a fixed point."""
+        t0 = self.system.start_time
+        for u in self.order:
+            s = self.slaves[u]
+            s.fmu.setupExperiment(startTime=t0, stopTime=stop_time)
+            s.set_values(self.params[u], f"{self.origin}: {u}")
+        for u in self.order:
+            self.slaves[u].fmu.enterInitializationMode()
+        # feed-through chains are at most as long as the number of units
+        for _ in range(len(self.order)):
+            for u in self.order:
+                self.get_outputs(u)
+                self.set_inputs(u)
+        for u in self.order:
+            self.slaves[u].fmu.exitInitializationMode()
+        for _ in range(len(self.order)):
+            for u in self.order:
+                self.set_inputs(u)
+                self.get_outputs(u)
+        self.time = t0
+        for o in self.observers:
+            o.observe(self, self.time)
+
+    def step(self, h):
+        start = time.perf_counter()
+        self.algorithm.step(self, self.time, h)
+        self.time += h
+        self.steps += 1
+        for o in self.observers:
+            o.observe(self, self.time)
+        self.master_time += time.perf_counter() - start
+
+    def simulate_until(self, t_end, h):
+        n = int(round((t_end - self.time) / h))
+        for _ in range(n):
+            self.step(h)
+
+    def unit_times(self):
+        """Wall time spent in each unit's FMI calls (s)."""
+        return {u: self.slaves[u].call_time for u in self.order}
+
+    def free(self):
+        for s in self.slaves.values():
+            s.free()
+        self.slaves = {}
