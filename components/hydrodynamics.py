@@ -172,10 +172,41 @@ class Hydrodynamics:
 
     def added_mass_global(self, rotation):
         """Added-mass matrix rotated to the global frame, about G, (..., 6, 6)."""
-        Rb = np.zeros(rotation.shape[:-2] + (6, 6))
-        Rb[..., :3, :3] = rotation
-        Rb[..., 3:, 3:] = rotation
-        return Rb @ self.added_mass @ np.swapaxes(Rb, -1, -2)
+        return _rotate6(self.added_mass, rotation)
+
+    def damping_global(self, rotation):
+        """Radiation damping matrix S_s in the global frame, about G, (..., 6, 6).
+
+        The radiation force and moment are -damping_global(R) [G_dot, omega]
+        (global velocities), the same term loads() adds in the boat frame.
+        """
+        return _rotate6(self.damping, rotation)
+
+    def hydrostatic_jacobian(self, position, yaw, pitch, roll, eps=1e-7):
+        """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
+
+        Forward differences of ``hydrostatics`` (units N/m, N/rad, N m/m, N m/rad).
+        For a co-simulation unit that integrates the hull across a step with the
+        water loads linearised about the communication point.
+        """
+        from .hull import rotation_matrix
+        position = np.asarray(position, dtype=float)
+
+        def load(z, p, r):
+            hs = self.hydrostatics(np.array([position[0], position[1], z]),
+                                   rotation_matrix(yaw, p, r))
+            return np.concatenate([hs["force"], hs["moment"]])
+        base = load(position[2], pitch, roll)
+        cols = [load(position[2] + eps, pitch, roll), load(position[2], pitch + eps, roll),
+                load(position[2], pitch, roll + eps)]
+        return np.stack([(c - base) / eps for c in cols], axis=-1)
+
+
+def _rotate6(M, rotation):
+    Rb = np.zeros(rotation.shape[:-2] + (6, 6))
+    Rb[..., :3, :3] = rotation
+    Rb[..., 3:, 3:] = rotation
+    return Rb @ M @ np.swapaxes(Rb, -1, -2)
 
 
 def matvec6(M, v):

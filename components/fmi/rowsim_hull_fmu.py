@@ -4,10 +4,21 @@ across each macro step.
 State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
 (m/s, global) and omega (rad/s, global). Over a communication step
 [t, t + h] the FMU integrates its state with ``substeps`` classical RK4
-steps, holding its inputs at the values the master set (zero-order hold).
-The added-mass matrix is an input: the hull adds it to its own 6 x 6
-acceleration system (Hull.accelerations), so the added-mass force is
-treated implicitly inside this unit and no algebraic loop crosses FMUs.
+steps, holding its inputs at the values the master set (zero-order hold),
+except the water loads, which it linearises about the communication point:
+
+    F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
+
+with q = (heave, pitch, roll), nu = (G_dot, omega), K the hydrostatic
+stiffness and D the radiation damping matrix from the Hydrodynamics FMU and
+p the point (q_p, nu_p) at which it evaluated them (an input too: under a
+Jacobi master it is the previous communication point)
+(``linearise_water`` = 0 holds them constant instead). The added-mass
+matrix is an input too: the hull adds it to its own 6 x 6 acceleration
+system (Hull.accelerations), so the added-mass force is treated implicitly
+inside this unit and no algebraic loop crosses FMUs. Held constant, the
+stiff hydrostatic and radiation terms make the explicit coupling unstable in
+pitch at 10 ms (docs/cosimulation.md).
 
 Inputs: the crew's mass moments (Rowers FMU, boat frame about G), the oars'
 force and moment (Oars FMU, boat frame, about G), the water force and moment
@@ -24,7 +35,7 @@ import numpy as np
 
 from components import build as _build
 from components.fmi.adapter import AXES, RowsimSlave
-from components.fmi.rowsim_hydro_fmu import AM_UNITS
+from components.fmi.rowsim_hydro_fmu import AM_UNITS, DAMP_UNITS, STIFF_UNITS
 
 PAIRS = [a + b for a in AXES for b in AXES]
 STATE = [("surge", "m", "X of the hull's centre of gravity G, global"),
@@ -46,6 +57,7 @@ class RowsimHull(RowsimSlave):
 
     def declare(self):
         self._parameter("substeps", 1)
+        self._parameter("linearise_water", 1)
         self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
                        for n, u, d in STATE]
         i = "input"
@@ -63,6 +75,17 @@ class RowsimHull(RowsimSlave):
         self.i_am = [self.real(f"added_mass_{a}{b}", i, AM_UNITS[a - 1][b - 1],
                                f"added-mass matrix entry ({a}, {b}), global, about G")
                      for a in range(1, 7) for b in range(1, 7)]
+        self.i_damp = [self.real(f"damping_{a}{b}", i, DAMP_UNITS[a - 1][b - 1],
+                                 f"radiation damping matrix entry ({a}, {b}), global, about G")
+                       for a in range(1, 7) for b in range(1, 7)]
+        self.i_stiff = [self.real(f"stiffness_{a}{b}", i, STIFF_UNITS[a - 1][b - 1],
+                                  f"hydrostatic stiffness d(force, moment)_{a}/d(heave, pitch, roll)_{b}")
+                        for a in range(1, 7) for b in range(1, 4)]
+        self.i_point = ([self.real(f"point_{n}", i, u, f"{n} at which the water loads were evaluated")
+                         for n, u in (("heave", "m"), ("pitch", "rad"), ("roll", "rad"))]
+                        + self.vector("point_velocity", i, "m/s", "G_dot (global) at the evaluation point")
+                        + self.vector("point_angular_velocity", i, "rad/s",
+                                      "omega (global) at the evaluation point"))
         o = "output"
         self.i_state = [self.real(n, o, u, d) for n, u, d in STATE]
         self.i_vb = self.vector("velocity_boat", o, "m/s", "velocity of G, boat frame")
@@ -89,10 +112,20 @@ class RowsimHull(RowsimSlave):
         if not self._built:
             self._refresh()
         hull = self.component
-        args = self._inputs()
+        crew, of, om, wf, wm, A = self._inputs()
+        w0 = np.concatenate([wf, wm])
+        y0 = self.y
+        if int(self.params["linearise_water"]):
+            K = np.array([self.r[i] for i in self.i_stiff]).reshape(6, 3)
+            D = np.array([self.r[i] for i in self.i_damp]).reshape(6, 6)
+        else:
+            K, D = np.zeros((6, 3)), np.zeros((6, 6))
+        p = np.array([self.r[i] for i in self.i_point])
+        q0, nu0 = p[:3], p[3:]
 
         def f(y):
-            return hull.derivative(y, *hull.accelerations(y, *args))
+            w = w0 + K @ (y[[2, 4, 5]] - q0) - D @ (y[6:12] - nu0)
+            return hull.derivative(y, *hull.accelerations(y, crew, of, om, w[:3], w[3:], A))
 
         n = max(int(self.params["substeps"]), 1)
         dt = h / n

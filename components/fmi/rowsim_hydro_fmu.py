@@ -8,6 +8,14 @@ added-mass terms, and the 6 x 6 added-mass matrix added_mass_ij (global,
 about G; i, j = 1..6 over surge, sway, heave, then rotations about global
 x, y, z) that the hull unit includes in its own acceleration system, so the
 added-mass coupling forms no algebraic loop between the FMUs.
+With them, the two matrices the hull needs to treat the water's stiff
+terms implicitly across a macro step: the radiation damping matrix
+damping_ij (global, about G; the radiation load is -damping [G_dot, omega])
+and the hydrostatic stiffness stiffness_ij = d(force, moment)/d(heave,
+pitch, roll) (i = 1..6, j = 1..3), and the point they were evaluated at
+(point_heave, point_pitch, point_roll, point_velocity_*, point_angular_velocity_*;
+global velocities): under a Jacobi master the loads a unit reads belong to
+the previous communication point, so the hull expands about that point.
 """
 from __future__ import annotations
 
@@ -18,6 +26,8 @@ from components.fmi.adapter import RowsimSlave
 from components.hull import rotation_matrix
 
 AM_UNITS = [["kg"] * 3 + ["kg.m"] * 3] * 3 + [["kg.m"] * 3 + ["kg.m2"] * 3] * 3
+DAMP_UNITS = [["kg/s"] * 3 + ["kg.m/s"] * 3] * 3 + [["kg.m/s"] * 3 + ["kg.m2/s"] * 3] * 3
+STIFF_UNITS = [["N/m", "N/rad", "N/rad"]] * 3 + [["N", "N.m/rad", "N.m/rad"]] * 3
 
 
 class RowsimHydrodynamics(RowsimSlave):
@@ -37,6 +47,17 @@ class RowsimHydrodynamics(RowsimSlave):
         self.i_am = [self.real(f"added_mass_{a}{b}", "output", AM_UNITS[a - 1][b - 1],
                                f"added-mass matrix entry ({a}, {b}), global, about G")
                      for a in range(1, 7) for b in range(1, 7)]
+        self.i_damp = [self.real(f"damping_{a}{b}", "output", DAMP_UNITS[a - 1][b - 1],
+                                 f"radiation damping matrix entry ({a}, {b}), global, about G")
+                       for a in range(1, 7) for b in range(1, 7)]
+        self.i_stiff = [self.real(f"stiffness_{a}{b}", "output", STIFF_UNITS[a - 1][b - 1],
+                                  f"hydrostatic stiffness d(force, moment)_{a}/d(heave, pitch, roll)_{b}")
+                        for a in range(1, 7) for b in range(1, 4)]
+        self.i_point = ([self.real(f"point_{n}", "output", u, f"{n} at which the water loads were evaluated")
+                         for n, u in (("heave", "m"), ("pitch", "rad"), ("roll", "rad"))]
+                        + self.vector("point_velocity", "output", "m/s", "G_dot (global) at the evaluation point")
+                        + self.vector("point_angular_velocity", "output", "rad/s",
+                                      "omega (global) at the evaluation point"))
         self.i_res = self.real("resistance", "output", "N", "surge resistance")
         self.i_wet = self.real("wetted_area", "output", "m2", "wetted hull surface")
 
@@ -44,18 +65,23 @@ class RowsimHydrodynamics(RowsimSlave):
         return _build.build_hydrodynamics(sc)
 
     def on_built(self):
-        self.out_vrs = self.i_force + self.i_moment + self.i_am + [self.i_res, self.i_wet]
+        self.out_vrs = (self.i_force + self.i_moment + self.i_am + self.i_damp + self.i_stiff
+                        + self.i_point + [self.i_res, self.i_wet])
 
     def evaluate(self):
         r = self.r
         pos = np.array([r[i] for i in self.i_pos])
-        R = rotation_matrix(*[r[i] for i in self.i_ang])
+        ang = [r[i] for i in self.i_ang]
+        R = rotation_matrix(*ang)
         vb = np.array([r[i] for i in self.i_v])
         wb = np.array([r[i] for i in self.i_w])
         hd = self.component
         w = hd.loads(pos, R, vb, wb)
         A = hd.added_mass_global(R)
-        vals = np.concatenate([w["force"], w["moment"], np.ravel(A),
-                               [w["resistance"], w["wetted_area"]]])
+        D = hd.damping_global(R)
+        K = hd.hydrostatic_jacobian(pos, *ang)
+        point = np.concatenate([[pos[2], ang[1], ang[2]], R @ vb, R @ wb])
+        vals = np.concatenate([w["force"], w["moment"], np.ravel(A), np.ravel(D), np.ravel(K),
+                               point, [w["resistance"], w["wetted_area"]]])
         for i, v in zip(self.out_vrs, vals.tolist()):
             r[i] = v

@@ -1,0 +1,219 @@
+"""The boat as a co-simulation: its SSP system description and its run.
+
+``boat_system`` describes the four FMUs (orchestrator/fmu_build.py), their
+connections (one per signal: per rower aggregate, per oarlock hand, ...) and
+the scenario's values bound to each FMU's parameters, including the hull's
+initial state (the hydrostatic equilibrium at the scenario's initial speed,
+as the reference engine starts). ``export_ssp`` writes it as an .ssp archive;
+``simulate`` runs an .ssp with orchestrator/master.py (the rowsim CLI first
+exports the scenario's .ssp and runs that file, so what it runs is what
+other tools get) stroke by stroke to the periodic steady state, then
+averages over the same window as the reference engine.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+
+import numpy as np
+
+from components.fmi.adapter import AXES, flatten
+from components.hull import rotation_matrix
+from . import fmu_build, metrics, reference, ssp
+from .boat import Boat
+from .master import Execution
+
+UNITS = ("Rowers", "Oars", "Hull", "Hydrodynamics")   # Gauss-Seidel order
+PAIRS = [a + b for a in AXES for b in AXES]
+HULL_STATE = ["surge", "sway", "heave", "yaw", "pitch", "roll", "surge_velocity",
+              "sway_velocity", "heave_velocity", "angular_velocity_x", "angular_velocity_y",
+              "angular_velocity_z"]
+DEFAULT_STEP = 0.01
+OBSERVED = (["Hull." + n for n in HULL_STATE]
+            + [f"Hull.velocity_boat_{a}" for a in AXES]
+            + [f"Hull.angular_velocity_boat_{a}" for a in AXES]
+            + [f"Oars.force_{a}" for a in AXES] + ["Hydrodynamics.resistance"])
+
+
+def connections(n_oarlocks):
+    """(start unit, start variable, end unit, end variable) of the boat."""
+    c = [("Rowers", "crew_mass", "Hull", "crew_mass")]
+    for name, axes in (("s", AXES), ("s1", AXES), ("s2", AXES), ("sxx", PAIRS),
+                       ("sxv", PAIRS), ("sxa", AXES)):
+        c += [("Rowers", f"{name}_{a}", "Hull", f"{name}_{a}") for a in axes]
+    for k in range(1, n_oarlocks + 1):
+        c += [("Rowers", f"hand_{k}_{a}", "Oars", f"hand_{k}_{a}") for a in AXES]
+    c += [("Oars", f"force_{a}", "Hull", f"oar_force_{a}") for a in AXES]
+    c += [("Oars", f"moment_{a}", "Hull", f"oar_moment_{a}") for a in AXES]
+    c += [("Hull", "roll", "Oars", "roll"), ("Hull", "roll_rate", "Oars", "roll_rate")]
+    for n in ("surge", "sway", "heave", "yaw", "pitch", "roll"):
+        c.append(("Hull", n, "Hydrodynamics", n))
+    c += [("Hull", f"velocity_boat_{a}", "Hydrodynamics", f"velocity_boat_{a}") for a in AXES]
+    c += [("Hull", f"angular_velocity_boat_{a}", "Hydrodynamics", f"angular_velocity_boat_{a}")
+          for a in AXES]
+    c += [("Hydrodynamics", f"water_force_{a}", "Hull", f"water_force_{a}") for a in AXES]
+    c += [("Hydrodynamics", f"water_moment_{a}", "Hull", f"water_moment_{a}") for a in AXES]
+    for m, cols in (("added_mass", 6), ("damping", 6), ("stiffness", 3)):
+        c += [("Hydrodynamics", f"{m}_{i}{j}", "Hull", f"{m}_{i}{j}")
+              for i in range(1, 7) for j in range(1, cols + 1)]
+    c += [("Hydrodynamics", f"point_{n}", "Hull", f"point_{n}") for n in ("heave", "pitch", "roll")]
+    c += [("Hydrodynamics", f"point_{n}_{a}", "Hull", f"point_{n}_{a}")
+          for n in ("velocity", "angular_velocity") for a in AXES]
+    return c
+
+
+def boat_system(boat: Boat, fmu_paths: dict, step=DEFAULT_STEP) -> ssp.System:
+    """The SSP System of a built boat whose FMUs are ``fmu_paths`` {unit: file}."""
+    from fmpy import read_model_description
+    sc = boat.scenario
+    flat = flatten(sc)
+    y0 = reference.initial_state(boat, sc["simulation"]["initial_speed"])
+    flat.update({f"initial.{n}": float(v) for n, v in zip(HULL_STATE, y0)})
+    n_oar = boat.oars.oarlock_position.shape[0]
+    conns = connections(n_oar)
+    comps = []
+    for unit in UNITS:
+        md = read_model_description(fmu_paths[unit], validate=False)
+        var = {v.name: v for v in md.modelVariables}
+        params = {v.name: (v.type, flat[v.name]) for v in md.modelVariables
+                  if v.causality == "parameter" and v.name in flat}
+        used = sorted({(n, "output") for su, n, _, _ in conns if su == unit}
+                      | {(n, "input") for _, _, eu, n in conns if eu == unit})
+        connectors = [ssp.Connector(n, kind, var[n].type, var[n].unit) for n, kind in used]
+        comps.append(ssp.Component(unit, f"resources/{os.path.basename(fmu_paths[unit])}",
+                                   connectors, params))
+    s = sc["simulation"]
+    period = boat.period
+    system = ssp.System(
+        sc["boat"]["name"], comps, [ssp.Connection(*k) for k in conns], 0.0,
+        (s["max_strokes"] + s["averaging_strokes"]) * period,
+        annotations={"step_size": step_for(period, step), "stroke_period": period,
+                     "averaging_strokes": s["averaging_strokes"],
+                     "steady_tolerance": s["steady_tolerance"], "max_strokes": s["max_strokes"],
+                     "radii_of_gyration": " ".join(map(repr, sc["hull"]["radii_of_gyration"]))})
+    return system
+
+
+def step_for(period, step):
+    """The macro step nearest ``step`` that divides the stroke period evenly."""
+    return period / max(int(round(period / step)), 1)
+
+
+def export_ssp(boat: Boat, out, fmu_dir=None, step=DEFAULT_STEP):
+    """Write the boat's .ssp archive (FMUs built afresh unless ``fmu_dir`` has them)."""
+    tmp = None
+    try:
+        if fmu_dir is None or not all(os.path.exists(os.path.join(fmu_dir, fmu_build.fmu_file_name(u)))
+                                      for u in UNITS):
+            tmp = tempfile.mkdtemp(prefix="rowsim-fmus-")
+            paths = fmu_build.build_all(tmp)
+        else:
+            paths = {u: os.path.join(fmu_dir, fmu_build.fmu_file_name(u)) for u in UNITS}
+        system = boat_system(boat, paths, step)
+        ssp.write(out, system, {c.source: paths[c.name] for c in system.components})
+    finally:
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, overrides=None):
+    """Run an .ssp stroke by stroke to the periodic steady state; returns the result dict.
+
+    ``strokes`` forces a number of strokes (window: the last averaging_strokes,
+    or all but the first when fewer).
+    """
+    system, folder = ssp.read(ssp_path)
+    try:
+        a = system.annotations
+        for key in ("stroke_period", "averaging_strokes", "steady_tolerance", "max_strokes"):
+            if key not in a:
+                raise ssp.InputError(ssp_path, f"annotation {key}",
+                                     "missing: not a rowsim boat system (run it with the generic master)")
+        T = float(a["stroke_period"])
+        h = step_for(T, float(step if step is not None else a.get("step_size", DEFAULT_STEP)))
+        per = int(round(T / h))
+        n_avg, tol = int(a["averaging_strokes"]), float(a["steady_tolerance"])
+        wall = time.perf_counter()
+        ex = Execution(system, folder, master, origin=ssp_path, overrides=overrides,
+                       observed=OBSERVED)
+        try:
+            obs = _Recorder(OBSERVED)
+            ex.observers.append(obs)
+            ex.initialize()
+            speeds, k, steady_at = [], 0, None
+            limit = strokes if strokes is not None else int(a["max_strokes"]) + n_avg
+            while k < limit:
+                x0 = ex.value("Hull.surge")
+                for _ in range(per):
+                    ex.step(h)
+                speeds.append((ex.value("Hull.surge") - x0) / T)
+                k += 1
+                if progress:
+                    progress(k, speeds[-1])
+                if strokes is None and steady_at is None and k >= 4:
+                    if all(abs(speeds[-i] - speeds[-i - 1]) <= tol * abs(speeds[-i]) for i in (1, 2, 3)):
+                        steady_at = k
+                        limit = k + n_avg
+            if strokes is None and steady_at is None:
+                raise reference.SimulationDiverged(k * T, f"no periodic steady state within "
+                                                          f"{a['max_strokes']} strokes")
+            unit_times = ex.unit_times()
+            master_time = ex.master_time
+            steps = ex.steps
+        finally:
+            ex.free()
+        n_win = min(n_avg, k - 1) if strokes is not None else n_avg
+        radii = [float(x) for x in a.get("radii_of_gyration", "0 0 0").split()]
+        perf = sampled_performance(obs, k * per - n_win * per, k * per, h, radii)
+        return {"boat": system.name, **perf, "t1": (k - n_win) * T, "t2": k * T,
+                "stop_time": k * T, "step_size": h, "steps": steps, "engine": "cosim",
+                "master": master, "strokes": k, "stroke_period": T,
+                "unit_wall_time": unit_times, "master_wall_time": master_time,
+                "wall_time": time.perf_counter() - wall}
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+class _Recorder:
+    """Observer keeping every communication point's observed values in arrays."""
+
+    def __init__(self, names):
+        self.names = list(names)
+        self.rows = []
+
+    def observe(self, ex, t):
+        self.rows.append([ex.value(n) for n in self.names])
+
+    def array(self):
+        return np.array(self.rows)
+
+
+def sampled_performance(obs, i1, i2, h, radii):
+    """V_X, eta and the force balance from the communication points i1..i2 (model.md 6).
+
+    V_X from the surge positions at t1 and t2 (exact mean, as the reference);
+    eta from the samples of whole strokes [t1, t2), one per macro step.
+    """
+    d = obs.array()
+    col = {n: i for i, n in enumerate(obs.names)}
+    c = lambda n: d[i1:i2, col[n]]
+    V_X = (d[i2, col["Hull.surge"]] - d[i1, col["Hull.surge"]]) / ((i2 - i1) * h)
+    Gd = np.stack([c("Hull.surge_velocity"), c("Hull.sway_velocity"), c("Hull.heave_velocity")], 1)
+    wb = np.stack([c(f"Hull.angular_velocity_boat_{a}") for a in AXES], 1)
+    trans = np.sqrt(np.mean((Gd - Gd.mean(axis=0)) ** 2, axis=0))
+    rot = np.sqrt(np.mean((np.asarray(radii) * wb) ** 2, axis=0))
+    R = rotation_matrix(c("Hull.yaw"), c("Hull.pitch"), c("Hull.roll"))
+    F = np.stack([c(f"Oars.force_{a}") for a in AXES], 1)
+    thrust = np.einsum("nj,nj->n", R[:, 0, :], F)
+    res = c("Hydrodynamics.resistance")
+    u = c("Hull.velocity_boat_x")
+    return {"mean_surge_velocity": float(V_X), "energy_ratio": float(V_X / (trans.sum() + rot.sum())),
+            "race_time_2000m": float(metrics.RACE_DISTANCE / V_X),
+            "mean_blade_thrust": float(thrust.mean()),
+            "mean_resistance": float(np.mean(res * R[:, 0, 0])),
+            "resistance_per_speed_squared": float(np.mean(res / u ** 2)),
+            "rms_translational_velocity": trans.tolist(),
+            "rms_rotational_velocity": rot.tolist()}
