@@ -1,10 +1,15 @@
 """The ``rowsim`` command line.
 
     rowsim simulate SCENARIO [--json] [--out DIR] [--set key=value ...]
+                    [--engine reference|cosim] [--master jacobi|gauss-seidel]
+                    [--step H] [--ssp FILE]
     rowsim calibrate SCENARIO --target V_X [--set key=value ...]
+    rowsim build-fmus [--out DIR]
+    rowsim export-ssp SCENARIO --out FILE.ssp [--step H] [--set key=value ...]
 
-Bad input: one line on stderr naming the file and the key, exit status 2.
-A diverging simulation: exit status 1 with when and which quantity.
+Bad input (scenario, SSP, FMU): one line on stderr naming the file and the
+key or element, exit status 2. A diverging simulation, or an FMU whose
+doStep fails: exit status 1 with when and which quantity or unit.
 """
 from __future__ import annotations
 
@@ -19,7 +24,9 @@ import time
 import numpy as np
 
 from . import boat as boat_mod, metrics, output, reference, scenario
+from .master import StepFailed
 from .scenario import ScenarioError
+from .ssp import InputError
 
 
 class UsageError(Exception):
@@ -41,8 +48,23 @@ def _parser():
                                  "(default: a new folder under runs/)")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value by its dotted key; may repeat")
-    s.add_argument("--engine", choices=["reference"], default="reference",
-                   help="simulation engine (default: reference)")
+    s.add_argument("--engine", choices=["reference", "cosim"], default="reference",
+                   help="reference: one coupled solve_ivp; cosim: the four FMUs stepped by "
+                        "the master algorithm (default: reference)")
+    s.add_argument("--master", choices=["jacobi", "gauss-seidel"], default="jacobi",
+                   help="co-simulation master algorithm (default: jacobi)")
+    s.add_argument("--step", type=float, default=None,
+                   help="co-simulation macro step, s (default 0.01; rounded to divide the stroke period)")
+    s.add_argument("--ssp", help="run this SSP archive instead of the scenario's own "
+                                 "(e.g. one where another tool's FMU replaces a unit)")
+    bf = sub.add_parser("build-fmus", help="write the four units' FMUs (FMI 2.0 co-simulation)")
+    bf.add_argument("--out", default="fmus", help="folder (default: fmus/)")
+    ex = sub.add_parser("export-ssp", help="write the scenario's SSP archive (FMUs, connections, values)")
+    ex.add_argument("scenario")
+    ex.add_argument("--out", required=True, help="the .ssp file to write")
+    ex.add_argument("--step", type=float, default=None, help="macro step recorded in the SSP, s")
+    ex.add_argument("--fmus", default=None, help="use the FMUs in this folder instead of building them")
+    ex.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     c = sub.add_parser("calibrate", help="fit hydrodynamics.drag_scale to a target mean speed")
     c.add_argument("scenario")
     c.add_argument("--target", type=float, required=True, help="target V_X, m/s")
@@ -74,6 +96,10 @@ def _progress(enabled):
 
 
 def cmd_simulate(args):
+    if args.engine == "cosim":
+        return cmd_simulate_cosim(args)
+    if args.ssp or args.step is not None:
+        raise UsageError("--ssp and --step need --engine cosim")
     b = load_boat(args.scenario, args.set)
     system = reference.CoupledSystem(b)
     tty = sys.stderr.isatty()
@@ -101,6 +127,52 @@ def cmd_simulate(args):
     folder = write_outputs(args.out, b, system, run)
     result["wall_time"] = time.perf_counter() - wall
     print(summary(result, folder))
+    return 0
+
+
+def _step(value):
+    if value is not None and not (value > 0 and np.isfinite(value)):
+        raise UsageError(f"--step must be a positive number of seconds, got {value}")
+    return value
+
+
+def cmd_simulate_cosim(args):
+    from . import cosim
+    step = _step(args.step)
+    tty = sys.stderr.isatty()
+    wall = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="rowsim-cosim-") as tmp:
+        if args.ssp:
+            if args.set:
+                raise UsageError("--set does not apply to a given --ssp (bind values in the SSP)")
+            path = args.ssp
+        else:
+            b = load_boat(args.scenario, args.set)
+            path = os.path.join(tmp, "system.ssp")
+            cosim.export_ssp(b, path, fmu_dir=os.environ.get("ROWSIM_FMU_DIR"),
+                             step=step or cosim.DEFAULT_STEP)
+        result = cosim.simulate(path, args.master, step, progress=_progress(tty))
+    if tty:
+        sys.stderr.write("\n")
+    result["wall_time"] = time.perf_counter() - wall
+    # the co-simulation writes no time series: its output is the JSON result
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_build_fmus(args):
+    from . import fmu_build
+    paths = fmu_build.build_all(args.out)
+    for unit, p in paths.items():
+        print(f"{unit}: {p}")
+    return 0
+
+
+def cmd_export_ssp(args):
+    from . import cosim
+    b = load_boat(args.scenario, args.set)
+    cosim.export_ssp(b, args.out, fmu_dir=args.fmus, step=_step(args.step) or cosim.DEFAULT_STEP)
+    print(args.out)
     return 0
 
 
@@ -171,14 +243,18 @@ def cmd_calibrate(args):
 def main(argv=None):
     try:
         args = _parser().parse_args(argv)
-        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate}[args.command](args)
+        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate,
+                "build-fmus": cmd_build_fmus, "export-ssp": cmd_export_ssp}[args.command](args)
     except UsageError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
     except ScenarioError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
-    except reference.SimulationDiverged as exc:
+    except InputError as exc:
+        print(f"rowsim: error: {exc}", file=sys.stderr)
+        return 2
+    except (reference.SimulationDiverged, StepFailed) as exc:
         print(f"rowsim: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -28,3 +28,26 @@ def fresh(path, **overrides):
     data = scenario.with_overrides(scenario.load(path),
                                    [f"{k}={v}" for k, v in overrides.items()], path)
     return boat.build(data)
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """The four units' FMUs, built once per test session."""
+    from orchestrator import fmu_build
+    out = tmp_path_factory.mktemp("fmus")
+    fmu_build.build_all(str(out))
+    return str(out)
+
+
+@pytest.fixture(scope="session")
+def lw1x_ssp(fmu_dir, tmp_path_factory, lw1x):
+    from orchestrator import cosim
+    path = str(tmp_path_factory.mktemp("ssp") / "lw1x.ssp")
+    return cosim.export_ssp(lw1x, path, fmu_dir=fmu_dir)
+
+
+@pytest.fixture(scope="session")
+def m4_ssp(fmu_dir, tmp_path_factory, m4):
+    from orchestrator import cosim
+    path = str(tmp_path_factory.mktemp("ssp") / "m4.ssp")
+    return cosim.export_ssp(m4, path, fmu_dir=fmu_dir)
