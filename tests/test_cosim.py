@@ -1,0 +1,134 @@
+"""The boat co-simulation against the reference engine, the SSP, and bad input."""
+import json
+import os
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from conftest import LW1X, ROOT
+from orchestrator import cosim, metrics, reference, ssp
+
+STROKES = 8   # short runs: the window is strokes 2..8 for both engines
+
+
+def _reference(boat):
+    run = reference.simulate(boat, strokes=STROKES)
+    run.t1 = boat.period
+    return metrics.performance(run, boat.hull.radii_of_gyration, boat.period)
+
+
+@pytest.mark.parametrize("name", ["lw1x", "m4"])
+@pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])
+def test_default_step_matches_reference(request, name, algorithm):
+    boat = request.getfixturevalue(name)
+    path = request.getfixturevalue(f"{name}_ssp")
+    ref = _reference_cached(request, name, boat)
+    co = cosim.simulate(path, algorithm, strokes=STROKES)
+    assert co["step_size"] == pytest.approx(cosim.step_for(boat.period, cosim.DEFAULT_STEP))
+    assert co["t1"] == pytest.approx(boat.period) and co["t2"] == pytest.approx(STROKES * boat.period)
+    assert co["mean_surge_velocity"] == pytest.approx(ref["mean_surge_velocity"], rel=1e-3)
+    assert co["energy_ratio"] == pytest.approx(ref["energy_ratio"], rel=2e-2)
+
+
+_REF = {}
+
+
+def _reference_cached(request, name, boat):
+    if name not in _REF:
+        _REF[name] = _reference(boat)
+    return _REF[name]
+
+
+def test_ssp_describes_units_connections_and_values(lw1x_ssp, lw1x):
+    system, folder = ssp.read(lw1x_ssp)
+    try:
+        assert [c.name for c in system.components] == list(cosim.UNITS)
+        hull = system.component("Hull")
+        assert hull.parameters["hull.mass"] == ("Real", 14.0)
+        assert system.component("Oars").parameters["seat[1].fx_max"] == ("Real", 1100.0)
+        assert system.component("Rowers").parameters["crew.sex"] == ("String", "female")
+        # per oarlock: both of the sculler's hands are connected
+        ends = {(k.end_element, k.end_connector) for k in system.connections}
+        assert {("Oars", f"hand_{k}_{a}") for k in (1, 2) for a in "xyz"} <= ends
+        assert ("Oars", "hand_3_x") not in ends
+        for c in system.components:
+            assert os.path.exists(os.path.join(folder, c.source))
+    finally:
+        import shutil
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_m4_ssp_connects_each_oar(m4_ssp):
+    system, folder = ssp.read(m4_ssp)
+    ends = {(k.end_element, k.end_connector) for k in system.connections}
+    assert {("Oars", f"hand_{k}_x") for k in (1, 2, 3, 4)} <= ends
+    assert system.component("Oars").parameters["seat[1].side"] == ("String", "starboard")
+    assert system.component("Oars").parameters["seat[2].side"] == ("String", "port")
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], cwd=ROOT,
+                          capture_output=True, text=True, env=env, timeout=300)
+
+
+def _bad_ssp(tmp_path, lw1x_ssp, kind):
+    p = tmp_path / f"{kind}.ssp"
+    if kind == "missing":
+        return str(p)
+    if kind == "notzip":
+        p.write_text("hello")
+        return str(p)
+    with zipfile.ZipFile(lw1x_ssp) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    if kind == "nossd":
+        del items["SystemStructure.ssd"]
+    if kind == "badconnector":
+        items["SystemStructure.ssd"] = items["SystemStructure.ssd"].replace(
+            b'startConnector="crew_mass"', b'startConnector="crew_massx"')
+    if kind == "nomd":
+        fmu = "resources/RowsimOars.fmu"
+        import io
+        buf = io.BytesIO()
+        with zipfile.ZipFile(io.BytesIO(items[fmu])) as src, zipfile.ZipFile(buf, "w") as dst:
+            for n in src.namelist():
+                if n != "modelDescription.xml":
+                    dst.writestr(n, src.read(n))
+        items[fmu] = buf.getvalue()
+    if kind == "fmunotzip":
+        items["resources/RowsimOars.fmu"] = b"not a zip"
+    with zipfile.ZipFile(p, "w") as z:
+        for n, d in items.items():
+            z.writestr(n, d)
+    return str(p)
+
+
+@pytest.mark.parametrize("kind,needle", [
+    ("missing", "no such file"), ("notzip", "not a zip"), ("nossd", "SystemStructure.ssd"),
+    ("badconnector", "Rowers.crew_massx"), ("nomd", "modelDescription.xml"),
+    ("fmunotzip", "not a zip")])
+def test_bad_ssp_exits_2_naming_file_and_element(tmp_path, lw1x_ssp, kind, needle):
+    path = _bad_ssp(tmp_path, lw1x_ssp, kind)
+    r = _cli("simulate", LW1X, "--engine", "cosim", "--ssp", path)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert os.path.basename(path) in r.stderr and needle in r.stderr
+
+
+def test_failing_unit_stops_run_with_name_time_status(tmp_path, lw1x_ssp):
+    """A hull started past 90 degrees of roll fails its doStep: unit, time and status reported."""
+    with zipfile.ZipFile(lw1x_ssp) as z:
+        items = {n: z.read(n) for n in z.namelist()}
+    system = ssp.parse(items["SystemStructure.ssd"])
+    system.component("Hull").parameters["initial.roll"] = ("Real", 1.6)
+    items["SystemStructure.ssd"] = ssp.to_xml(system)
+    p = tmp_path / "capsize.ssp"
+    with zipfile.ZipFile(p, "w") as z:
+        for n, d in items.items():
+            z.writestr(n, d)
+    r = _cli("simulate", LW1X, "--engine", "cosim", "--ssp", str(p))
+    assert r.returncode == 1, (r.stdout[-500:], r.stderr)
+    assert "Traceback" not in r.stderr
+    assert "unit Hull" in r.stderr and "t = 0 s" in r.stderr and "status discard" in r.stderr   # pythonfmu: do_step False -> fmi2Discard

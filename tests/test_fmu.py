@@ -1,0 +1,105 @@
+"""The four units' FMUs: validity, names, units, parameters, state rollback."""
+import os
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from orchestrator import fmu_build
+
+
+def _md(path):
+    with zipfile.ZipFile(path) as z:
+        return ET.fromstring(z.read("modelDescription.xml"))
+
+
+def test_one_fmu_per_unit_with_expected_names(fmu_dir):
+    names = sorted(os.listdir(fmu_dir))
+    assert len(names) == 4
+    for part in ("hull", "rower", "oar", "hydro"):
+        assert any(part in n.lower() for n in names), (part, names)
+
+
+@pytest.mark.parametrize("unit", list(fmu_build.UNITS))
+def test_fmpy_validator_finds_no_problems(fmu_dir, unit):
+    assert fmu_build.validate(os.path.join(fmu_dir, fmu_build.fmu_file_name(unit))) == []
+
+
+@pytest.mark.parametrize("unit", list(fmu_build.UNITS))
+def test_inputs_and_outputs_carry_units_and_fmu_carries_its_code(fmu_dir, unit):
+    path = os.path.join(fmu_dir, fmu_build.fmu_file_name(unit))
+    root = _md(path)
+    defined = {u.get("name") for u in root.iter("Unit")}
+    for sv in root.iter("ScalarVariable"):
+        if sv.get("causality") in ("input", "output"):
+            unit_attr = sv.find("Real").get("unit")
+            assert unit_attr in defined, sv.get("name")
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+    assert "resources/components/hull.py" in names and "resources/rowsim_parameters.json" in names
+    script = fmu_build.UNITS[unit][0]
+    assert f"resources/{script}.py" in names
+
+
+def test_hull_has_surge_velocity_in_m_per_s(fmu_dir):
+    root = _md(os.path.join(fmu_dir, fmu_build.fmu_file_name("Hull")))
+    sv = {v.get("name"): v for v in root.iter("ScalarVariable")}
+    assert sv["surge_velocity"].get("causality") == "output"
+    assert sv["surge_velocity"].find("Real").get("unit") == "m/s"
+
+
+def test_scenario_values_are_parameters(fmu_dir):
+    root = _md(os.path.join(fmu_dir, fmu_build.fmu_file_name("Oars")))
+    params = {v.get("name") for v in root.iter("ScalarVariable") if v.get("causality") == "parameter"}
+    assert {"technique.cadence", "seat[1].fx_max", "rigging.oar_length", "boat.rig"} <= params
+
+
+def _slave(fmu_dir, unit, params=None):
+    from orchestrator.master import Slave
+    s = Slave(unit, os.path.join(fmu_dir, fmu_build.fmu_file_name(unit)))
+    s.fmu.setupExperiment(startTime=0.0)
+    if params:
+        s.set_values(params, "test")
+    s.fmu.enterInitializationMode()
+    s.fmu.exitInitializationMode()
+    return s
+
+
+def test_rowers_fmu_matches_component(fmu_dir, lw1x):
+    s = _slave(fmu_dir, "Rowers")
+    try:
+        vr = lambda n: s.variables[n].valueReference
+        s.fmu.doStep(0.0, 0.37)
+        got = s.fmu.getReal([vr("s_x"), vr("s2_z"), vr("hand_2_y"), vr("oar_angle_1")])
+        m = lw1x.rowers.moments(0.37)
+        want = [m["s"][0], m["s2"][2], m["hands"][1, 1], m["oar_angle"][0]]
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    finally:
+        s.free()
+
+
+def test_parameter_bound_from_outside_changes_unit(fmu_dir):
+    s = _slave(fmu_dir, "Rowers", {"seat[1].mass": 70.0})
+    try:
+        assert s.fmu.getReal([s.variables["crew_mass"].valueReference]) == [70.0]
+    finally:
+        s.free()
+
+
+def test_hull_state_rolls_back_whole(fmu_dir):
+    """get/set FMU state restores the integrated state, not only the variables."""
+    s = _slave(fmu_dir, "Hull", {"initial.surge_velocity": 4.5, "initial.heave": 0.05})
+    try:
+        vr = [s.variables[n].valueReference for n in ("surge", "heave", "surge_velocity")]
+        s.fmu.setReal([s.variables["water_force_z"].valueReference], [800.0])
+        state = s.fmu.getFMUstate()
+        s.fmu.doStep(0.0, 0.01)
+        first = s.fmu.getReal(vr)
+        s.fmu.doStep(0.01, 0.01)
+        s.fmu.setFMUstate(state)
+        s.fmu.doStep(0.0, 0.01)
+        assert s.fmu.getReal(vr) == first
+        assert first[0] == pytest.approx(0.045, rel=1e-9)
+    finally:
+        s.free()
