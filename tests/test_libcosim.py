@@ -39,8 +39,8 @@ def test_libcosim_surge_velocity_matches_rowsim_jacobi(lw1x_ssp, lw1x):
     h = cosim.step_for(T, cosim.DEFAULT_STEP)
     ours = cosim.simulate(lw1x_ssp, "jacobi", strokes=STROKES)
     t, u = run_libcosim(lw1x_ssp, h, STROKES * T)
-    # the window [t1, t2) sampled at every communication point; trapezoidal mean
-    sel = (t >= ours["t1"] - 1e-9) & (t <= ours["t2"] + 1e-9)
-    V = np.trapezoid(u[sel], t[sel]) / (t[sel][-1] - t[sel][0])
-    assert sel.sum() == int(round((ours["t2"] - ours["t1"]) / h)) + 1
+    # the window [t1, t2) sampled at every communication point (whole strokes)
+    sel = (t >= ours["t1"] - 1e-9) & (t < ours["t2"] - 1e-9)
+    assert sel.sum() == int(round((ours["t2"] - ours["t1"]) / h))
+    V = u[sel].mean()
     assert V == pytest.approx(ours["mean_surge_velocity"], rel=5e-3)
