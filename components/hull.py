@@ -25,9 +25,26 @@ F_ext = M_tot g + F_w + R F_oar; M_ext = S x g + M_w + R M_oar.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .vectors import cross, matvec as _mv, skew
+
+_I3 = np.eye(3)
+
+
+def _cross1(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _rotation_single(yaw, pitch, roll):
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
 
 
 def rotation_matrix(yaw, pitch, roll):
@@ -79,7 +96,12 @@ class Hull:
         crew: the rower unit's moments (boat frame); oar_force, oar_moment:
         boat frame, about G; water_force, water_moment: global, about G;
         added_mass: (..., 6, 6) global, about G.
+        A single state (y of shape (12,), scalar crew) takes a faster path
+        with the same equations (tests/test_hull.py checks they agree).
         """
+        if np.ndim(y) == 1 and self.mass.ndim == 0 and np.ndim(crew["mass"]) == 0:
+            return self._accelerations_single(y, crew, oar_force, oar_moment, water_force,
+                                              water_moment, added_mass)
         G, yaw, pitch, roll, Gd, w = self.unpack(y)
         R = rotation_matrix(yaw, pitch, roll)
         Rt = np.swapaxes(R, -1, -2)
@@ -107,8 +129,50 @@ class Hull:
         acc = np.linalg.solve(A, rhs[..., None])[..., 0]
         return acc[..., :3], acc[..., 3:]
 
+    def _accelerations_single(self, y, crew, oar_force, oar_moment, water_force,
+                              water_moment, added_mass):
+        """``accelerations`` for one state, without broadcasting overhead."""
+        R = _rotation_single(y[3], y[4], y[5])
+        Rt = R.T
+        w = np.asarray(y[9:12], dtype=float)
+        M_tot = float(self.mass) + float(crew["mass"])
+        S = R @ crew["s"]
+        sxx = np.asarray(crew["sxx"])
+        J = R @ (np.trace(sxx) * _I3 - sxx) @ Rt
+        I_h = R @ self.inertia @ Rt
+        f_c = (_cross1(w, _cross1(w, S)) + 2.0 * _cross1(w, R @ crew["s1"]) + R @ crew["s2"])
+        sxv = np.asarray(crew["sxv"])
+        C = R @ sxv.T @ Rt
+        m_c = (_cross1(w, J @ w) + 2.0 * (w * np.trace(sxv) - C @ w) + R @ crew["sxa"])
+        F_ext = M_tot * self.g_vec + water_force + R @ oar_force
+        M_ext = _cross1(S, self.g_vec) + water_moment + R @ oar_moment
+        rhs = np.empty(6)
+        rhs[:3] = F_ext - f_c
+        rhs[3:] = M_ext - _cross1(w, I_h @ w) - m_c
+        Sx = np.array([[0.0, -S[2], S[1]], [S[2], 0.0, -S[0]], [-S[1], S[0], 0.0]])
+        A = np.array(added_mass, dtype=float)
+        A[:3, :3] += M_tot * _I3
+        A[:3, 3:] -= Sx
+        A[3:, :3] += Sx
+        A[3:, 3:] += I_h + J
+        acc = np.linalg.solve(A, rhs)
+        return acc[:3], acc[3:]
+
     def derivative(self, y, G_dd, w_d):
         """dy/dt from the state and the accelerations."""
+        if np.ndim(y) == 1:
+            out = np.empty(12)
+            out[0:3] = y[6:9]
+            yaw, pitch = y[3], y[4]
+            cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+            wx, wy, wz = y[9], y[10], y[11]
+            phi_d = (cy * wx + sy * wy) / cp
+            out[3] = wz + sp * phi_d
+            out[4] = -sy * wx + cy * wy
+            out[5] = phi_d
+            out[6:9] = G_dd
+            out[9:12] = w_d
+            return out
         G, yaw, pitch, roll, Gd, w = self.unpack(y)
         return np.concatenate([Gd, euler_rates(yaw, pitch, w), G_dd, w_d], -1)
 

@@ -148,13 +148,14 @@ class Hydrodynamics:
         """R / u^2 (N s^2/m^2) at the given wetted areas."""
         return self.resistance(1.0, areas)
 
-    def loads(self, position, rotation, velocity_boat, angular_velocity_boat):
+    def loads(self, position, rotation, velocity_boat, angular_velocity_boat, hydrostatics=None):
         """Water force and moment about G (global frame), excluding added-mass terms.
 
         velocity_boat, angular_velocity_boat: R^T G_dot and R^T omega (..., 3).
+        hydrostatics: ``self.hydrostatics(position, rotation)`` if already computed.
         Returns dict with force, moment (global), resistance (N), and the areas.
         """
-        hs = self.hydrostatics(position, rotation)
+        hs = self.hydrostatics(position, rotation) if hydrostatics is None else hydrostatics
         R_drag = self.resistance(velocity_boat[..., 0], hs)
         nu6 = np.concatenate([velocity_boat, angular_velocity_boat], axis=-1)
         damp = -matvec6(self.damping, nu6)
@@ -185,21 +186,23 @@ class Hydrodynamics:
     def hydrostatic_jacobian(self, position, yaw, pitch, roll, eps=1e-7):
         """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
 
-        Forward differences of ``hydrostatics`` (units N/m, N/rad, N m/m, N m/rad).
-        For a co-simulation unit that integrates the hull across a step with the
-        water loads linearised about the communication point.
+        Forward differences of ``hydrostatics`` (units N/m, N/rad, N m/m, N m/rad),
+        the four poses in one batched call. For a co-simulation unit that
+        integrates the hull across a step with the water loads linearised
+        about the communication point. Returns (jacobian, hydrostatics at the
+        unperturbed pose).
         """
         from .hull import rotation_matrix
         position = np.asarray(position, dtype=float)
-
-        def load(z, p, r):
-            hs = self.hydrostatics(np.array([position[0], position[1], z]),
-                                   rotation_matrix(yaw, p, r))
-            return np.concatenate([hs["force"], hs["moment"]])
-        base = load(position[2], pitch, roll)
-        cols = [load(position[2] + eps, pitch, roll), load(position[2], pitch + eps, roll),
-                load(position[2], pitch, roll + eps)]
-        return np.stack([(c - base) / eps for c in cols], axis=-1)
+        pos = np.tile(position, (4, 1))
+        pos[1, 2] += eps
+        pitches = np.array([pitch, pitch, pitch + eps, pitch])
+        rolls = np.array([roll, roll, roll, roll + eps])
+        hs = self.hydrostatics(pos, rotation_matrix(np.full(4, yaw), pitches, rolls))
+        loads = np.concatenate([hs["force"], hs["moment"]], axis=-1)     # (4, 6)
+        jac = ((loads[1:] - loads[0]) / eps).T
+        base = {k: v[0] for k, v in hs.items()}
+        return jac, base
 
 
 def _rotate6(M, rotation):

@@ -161,6 +161,7 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
                 raise reference.SimulationDiverged(k * T, f"no periodic steady state within "
                                                           f"{a['max_strokes']} strokes")
             unit_times = ex.unit_times()
+            physics = ex.read_local("physics_time")
             master_time = ex.master_time
             steps = ex.steps
         finally:
@@ -171,7 +172,8 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
         return {"boat": system.name, **perf, "t1": (k - n_win) * T, "t2": k * T,
                 "stop_time": k * T, "step_size": h, "steps": steps, "engine": "cosim",
                 "master": master, "strokes": k, "stroke_period": T,
-                "unit_wall_time": unit_times, "master_wall_time": master_time,
+                "unit_wall_time": unit_times, "unit_physics_time": physics,
+                "master_wall_time": master_time,
                 "wall_time": time.perf_counter() - wall}
     finally:
         shutil.rmtree(folder, ignore_errors=True)

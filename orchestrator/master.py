@@ -342,6 +342,15 @@ class Execution:
         """Wall time spent in each unit's FMI calls (s)."""
         return {u: self.slaves[u].call_time for u in self.order}
 
+    def read_local(self, name):
+        """{unit: value} of a real variable ``name`` in the units that have one."""
+        out = {}
+        for u, s in self.slaves.items():
+            v = s.variables.get(name)
+            if v is not None and v.type == "Real":
+                out[u] = s.fmu.getReal([v.valueReference])[0]
+        return out
+
     def free(self):
         for s in self.slaves.values():
             s.free()

@@ -131,6 +131,8 @@ class RowsimSlave(Fmi2Slave):
         self.r = []            # real values, by local index
         self.index = {}        # name -> local index
         self.params = {}       # parameter name -> value (all types)
+        self._fast_in = {}     # value reference -> local index, inputs
+        self._fast_out = {}    # value reference -> local index, outputs
         self.time = 0.0
         self.physics_time = 0.0
         self._dirty = True
@@ -195,6 +197,10 @@ class RowsimSlave(Fmi2Slave):
                        initial=Fmi2Initial.exact, description=f"{description} [{unit}]",
                        getter=lambda: self._output(i), setter=lambda v: self._restore(i, v))
         self.register_variable(var, nested=False)
+        if causality == "input":
+            self._fast_in[var.value_reference] = i
+        elif causality == "output":
+            self._fast_out[var.value_reference] = i
         return i
 
     def vector(self, name, causality, unit, description, axes=AXES):
@@ -229,7 +235,21 @@ class RowsimSlave(Fmi2Slave):
     def get_real(self, vrs):
         if self._dirty or not self._built:
             self._refresh()
-        return super().get_real(vrs)
+        fast, r = self._fast_out, self.r
+        try:
+            return [r[fast[vr]] for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+
+    def set_real(self, vrs, values):
+        fast, r = self._fast_in, self.r
+        try:
+            idx = [fast[vr] for vr in vrs]
+        except KeyError:
+            return super().set_real(vrs, values)
+        for i, v in zip(idx, values):
+            r[i] = v
+        self._dirty = True
 
     # ------------------------------------------------------------ FMI calls
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

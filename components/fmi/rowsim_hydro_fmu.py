@@ -76,10 +76,10 @@ class RowsimHydrodynamics(RowsimSlave):
         vb = np.array([r[i] for i in self.i_v])
         wb = np.array([r[i] for i in self.i_w])
         hd = self.component
-        w = hd.loads(pos, R, vb, wb)
+        K, hs = hd.hydrostatic_jacobian(pos, *ang)
+        w = hd.loads(pos, R, vb, wb, hydrostatics=hs)
         A = hd.added_mass_global(R)
         D = hd.damping_global(R)
-        K = hd.hydrostatic_jacobian(pos, *ang)
         point = np.concatenate([[pos[2], ang[1], ang[2]], R @ vb, R @ wb])
         vals = np.concatenate([w["force"], w["moment"], np.ravel(A), np.ravel(D), np.ravel(K),
                                point, [w["resistance"], w["wetted_area"]]])
