@@ -26,6 +26,8 @@ import time
 import zipfile
 from collections import defaultdict
 
+import numpy as np
+
 from .ssp import InputError, System
 
 TYPES = ("Real", "Integer", "Boolean", "String")
@@ -109,6 +111,7 @@ class _Batch:
         self.slave, self.typ, self.n = slave, typ, len(vrs)
         self.vr = (ctypes.c_uint * self.n)(*vrs)
         self.values = (ctype * self.n)()
+        self.view = np.ctypeslib.as_array(self.values) if self.n else np.zeros(0)
         f = slave.fmu
         self.get_fn = {"Real": f.fmi2GetReal, "Integer": f.fmi2GetInteger,
                        "Boolean": f.fmi2GetBoolean}[typ]
@@ -116,11 +119,11 @@ class _Batch:
                        "Boolean": f.fmi2SetBoolean}[typ]
 
     def get(self):
+        """Fill ``view`` (the unit's output buffer of this type) in place."""
         self.get_fn(self.slave.fmu.component, self.vr, self.n, self.values)
-        return self.values
 
-    def set(self, values):
-        self.values[:] = values
+    def set(self):
+        """Send ``view`` (filled by the caller) to the unit."""
         self.set_fn(self.slave.fmu.component, self.vr, self.n, self.values)
 
 
@@ -252,38 +255,45 @@ class Execution:
                 raise InputError(where, n, f"no component named {unit!r}")
             need_output(unit, vname, where)
         self.pos = pos
-        self.get_batches = {u: [(t, _Batch(self.slaves[u], t, vrs)) for t, vrs in outs[u].items()]
+        self.get_batches = {u: [_Batch(self.slaves[u], t, vrs) for t, vrs in outs[u].items()]
                             for u in self.order}
-        self.buffers = {u: {t: [0.0] * len(vrs) for t, vrs in outs[u].items()} for u in self.order}
+        # a unit's output buffer of a type is its get batch's array, filled in place
+        self.buffers = {u: {b.typ: b.view for b in self.get_batches[u]} for u in self.order}
         self.set_batches = {}
         for u in self.order:
             lst = []
             for t, pairs in ins[u].items():
-                src = [(s[0], pos[s][1]) for _, s in pairs]
-                lst.append((t, _Batch(self.slaves[u], t, [vr for vr, _ in pairs]), src))
+                batch = _Batch(self.slaves[u], t, [vr for vr, _ in pairs])
+                groups = defaultdict(lambda: ([], []))
+                for k, (_, src) in enumerate(pairs):
+                    groups[src[0]][0].append(k)
+                    groups[src[0]][1].append(pos[src][1])
+                lst.append((batch, [(self.buffers[su][t], np.array(dst), np.array(si))
+                                    for su, (dst, si) in groups.items()]))
             self.set_batches[u] = lst
 
     # ----------------------------------------------------------- per step
     def value(self, name):
         unit, _, vname = name.partition(".")
         t, i = self.pos[(unit, vname)]
-        return self.buffers[unit][t][i]
+        return float(self.buffers[unit][t][i])
 
     def get_outputs(self, u):
         s = self.slaves[u]
         start = time.perf_counter()
-        for t, b in self.get_batches[u]:
-            self.buffers[u][t] = list(b.get())
+        for b in self.get_batches[u]:
+            b.get()
         s.call_time += time.perf_counter() - start
         s.calls += len(self.get_batches[u])
 
     def set_inputs(self, u):
         s = self.slaves[u]
-        bufs = self.buffers
-        for t, b, src in self.set_batches[u]:
-            vals = [bufs[su][t][i] for su, i in src]
+        for b, groups in self.set_batches[u]:
+            view = b.view
+            for src, dst, si in groups:
+                view[dst] = src[si]
             start = time.perf_counter()
-            b.set(vals)
+            b.set()
             s.call_time += time.perf_counter() - start
             s.calls += 1
 
