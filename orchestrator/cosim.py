@@ -119,7 +119,8 @@ def export_ssp(boat: Boat, out, fmu_dir=None, step=DEFAULT_STEP):
     return out
 
 
-def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, overrides=None):
+def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, overrides=None,
+             interpolation=None):
     """Run an .ssp stroke by stroke to the periodic steady state; returns the result dict.
 
     ``strokes`` forces a number of strokes (window: the last averaging_strokes,
@@ -137,6 +138,11 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
         per = int(round(T / h))
         n_avg, tol = int(a["averaging_strokes"]), float(a["steady_tolerance"])
         wall = time.perf_counter()
+        overrides = dict(overrides or {})
+        # crew and oar inputs across a step: 0 hold, 1 extrapolate (Jacobi),
+        # 2 interpolate (Gauss-Seidel); see rowsim_hull_fmu.py
+        if interpolation is not None:
+            overrides.setdefault("Hull", {})["input_interpolation"] = interpolation
         ex = Execution(system, folder, master, origin=ssp_path, overrides=overrides,
                        observed=OBSERVED)
         try:

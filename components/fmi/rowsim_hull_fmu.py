@@ -26,6 +26,17 @@ force and moment (Oars FMU, boat frame, about G), the water force and moment
 Outputs: pose, surge_velocity (global X velocity of G) and the other global
 velocities, boat-frame velocities, roll and roll_rate.
 Get/set FMU state saves the whole state vector, so a master can roll back.
+
+Crew and oar inputs across the step (parameter ``input_interpolation``):
+0 holds them (zero-order hold, first-order coupling); 1 extrapolates them
+linearly from this and the previous communication point, for inputs that
+belong to the step's start (a Jacobi master, libcosim's fixed-step
+algorithm); 2 interpolates linearly between the previous inputs and these,
+for inputs that belong to the step's end (a Gauss-Seidel master that steps
+the rowers and oars before the hull). 1 and 2 make the coupling of these
+smooth, prescribed inputs second order, but measured on both boats they do
+not reduce the error (the water coupling dominates it), so 0 is the
+default (docs/cosimulation.md).
 """
 from __future__ import annotations
 
@@ -58,6 +69,7 @@ class RowsimHull(RowsimSlave):
     def declare(self):
         self._parameter("substeps", 1)
         self._parameter("linearise_water", 1)
+        self._parameter("input_interpolation", 0)
         self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
                        for n, u, d in STATE]
         i = "input"
@@ -86,6 +98,9 @@ class RowsimHull(RowsimSlave):
                         + self.vector("point_velocity", i, "m/s", "G_dot (global) at the evaluation point")
                         + self.vector("point_angular_velocity", i, "rad/s",
                                       "omega (global) at the evaluation point"))
+        self.i_crew = ([self.i_mass] + self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv
+                       + self.i_sxa + self.i_of + self.i_om)
+        self.u_prev = None
         o = "output"
         self.i_state = [self.real(n, o, u, d) for n, u, d in STATE]
         self.i_vb = self.vector("velocity_boat", o, "m/s", "velocity of G, boat frame")
@@ -98,21 +113,34 @@ class RowsimHull(RowsimSlave):
 
     def on_built(self):
         self.y = np.array([self.r[i] for i in self.i_init])
+        self.u_prev = None
 
     def _inputs(self):
         r = self.r
         g = lambda idx: np.array([r[i] for i in idx])
-        crew = {"mass": r[self.i_mass], "s": g(self.i_s), "s1": g(self.i_s1), "s2": g(self.i_s2),
-                "sxx": g(self.i_sxx).reshape(3, 3), "sxv": g(self.i_sxv).reshape(3, 3),
-                "sxa": g(self.i_sxa)}
-        return (crew, g(self.i_of), g(self.i_om), g(self.i_wf), g(self.i_wm),
-                g(self.i_am).reshape(6, 6))
+        return (g(self.i_crew), g(self.i_wf), g(self.i_wm), g(self.i_am).reshape(6, 6))
+
+    @staticmethod
+    def _crew(u):
+        """Crew dict and oar force, moment from the crew-and-oar input vector u."""
+        crew = {"mass": u[0], "s": u[1:4], "s1": u[4:7], "s2": u[7:10],
+                "sxx": u[10:19].reshape(3, 3), "sxv": u[19:28].reshape(3, 3), "sxa": u[28:31]}
+        return crew, u[31:34], u[34:37]
 
     def advance(self, t, h):
         if not self._built:
             self._refresh()
         hull = self.component
-        crew, of, om, wf, wm, A = self._inputs()
+        u, wf, wm, A = self._inputs()
+        mode = int(self.params["input_interpolation"])
+        if self.u_prev is None or mode == 0:
+            du = np.zeros_like(u)
+        elif mode == 1:       # inputs at t: extrapolate along the last interval
+            du = (u - self.u_prev) / self.h_prev
+        else:                 # inputs at t + h: interpolate from the previous ones
+            du = (u - self.u_prev) / h
+            u = self.u_prev
+        u_start = u
         w0 = np.concatenate([wf, wm])
         y0 = self.y
         if int(self.params["linearise_water"]):
@@ -123,24 +151,28 @@ class RowsimHull(RowsimSlave):
         p = np.array([self.r[i] for i in self.i_point])
         q0, nu0 = p[:3], p[3:]
 
-        def f(y):
+        def f(y, s):
             w = w0 + K @ (y[[2, 4, 5]] - q0) - D @ (y[6:12] - nu0)
+            crew, of, om = self._crew(u_start + s * du)
             return hull.derivative(y, *hull.accelerations(y, crew, of, om, w[:3], w[3:], A))
 
         n = max(int(self.params["substeps"]), 1)
         dt = h / n
         y = self.y
-        for _ in range(n):
-            k1 = f(y)
-            k2 = f(y + 0.5 * dt * k1)
-            k3 = f(y + 0.5 * dt * k2)
-            k4 = f(y + dt * k3)
+        for k in range(n):
+            s0 = k * dt
+            k1 = f(y, s0)
+            k2 = f(y + 0.5 * dt * k1, s0 + 0.5 * dt)
+            k3 = f(y + 0.5 * dt * k2, s0 + 0.5 * dt)
+            k4 = f(y + dt * k3, s0 + dt)
             y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         if not np.all(np.isfinite(y)) or abs(y[5]) >= 0.5 * math.pi:
             self.log(f"hull state left the physical range at t = {t + h:.4f} s "
                      f"(roll {y[5]:.3g} rad)")
             return False
         self.y = y
+        self.u_prev = np.array([self.r[i] for i in self.i_crew])
+        self.h_prev = h
         return True
 
     def evaluate(self):
@@ -153,7 +185,11 @@ class RowsimHull(RowsimSlave):
         r[self.i_roll_rate] = float(wb[0])
 
     def internal_state(self):
-        return None if self.y is None else self.y.tolist()
+        return {"y": None if self.y is None else self.y.tolist(),
+                "u_prev": None if self.u_prev is None else self.u_prev.tolist(),
+                "h_prev": getattr(self, "h_prev", None)}
 
     def set_internal_state(self, s):
-        self.y = None if s is None else np.array(s)
+        self.y = None if s["y"] is None else np.array(s["y"])
+        self.u_prev = None if s["u_prev"] is None else np.array(s["u_prev"])
+        self.h_prev = s["h_prev"]
