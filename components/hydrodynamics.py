@@ -183,6 +183,30 @@ class Hydrodynamics:
         """
         return _rotate6(self.damping, rotation)
 
+    def load_velocity_jacobian(self, velocity_boat, angular_velocity_boat, areas, rotation):
+        """-d(water force, moment about G)/d(G_dot, omega), global, (6, 6).
+
+        The radiation damping plus the linearisation of the resistance and
+        the fin's lift about the given velocities (boat frame) and wetted
+        areas; the loads change by -D d(G_dot, omega) to first order.
+        For a co-simulation unit that integrates the hull across a step with
+        the water loads linearised about the communication point.
+        """
+        u, v = float(velocity_boat[0]), float(velocity_boat[1])
+        p, r = float(angular_velocity_boat[0]), float(angular_velocity_boat[2])
+        c = (self.C_dx * areas["frontal_area"] + self.C_v * areas["wetted_area"]
+             + self.C_dw * areas["waterplane_area"])
+        J = np.zeros((6, 6))
+        J[0, 0] = -self.rho * self.drag_scale * c * abs(u)
+        k = self.fin_coefficient
+        lateral = v + r * self.fin_x - p * self.fin_z
+        g = np.array([-k * np.sign(u) * lateral, -k * abs(u), 0.0, k * abs(u) * self.fin_z,
+                      0.0, -k * abs(u) * self.fin_x])
+        J[1] += g
+        J[3] += -self.fin_z * g
+        J[5] += self.fin_x * g
+        return self.damping_global(rotation) - _rotate6(J, rotation)
+
     def hydrostatic_jacobian(self, position, yaw, pitch, roll, eps=1e-7):
         """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
 

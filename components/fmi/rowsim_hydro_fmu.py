@@ -9,8 +9,9 @@ about G; i, j = 1..6 over surge, sway, heave, then rotations about global
 x, y, z) that the hull unit includes in its own acceleration system, so the
 added-mass coupling forms no algebraic loop between the FMUs.
 With them, the two matrices the hull needs to treat the water's stiff
-terms implicitly across a macro step: the radiation damping matrix
-damping_ij (global, about G; the radiation load is -damping [G_dot, omega])
+terms implicitly across a macro step: the velocity damping matrix
+damping_ij (global, about G): the radiation damping plus the linearised
+resistance and fin lift, so the loads change by -damping d[G_dot, omega]
 and the hydrostatic stiffness stiffness_ij = d(force, moment)/d(heave,
 pitch, roll) (i = 1..6, j = 1..3), and the point they were evaluated at
 (point_heave, point_pitch, point_roll, point_velocity_*, point_angular_velocity_*;
@@ -48,7 +49,7 @@ class RowsimHydrodynamics(RowsimSlave):
                                f"added-mass matrix entry ({a}, {b}), global, about G")
                      for a in range(1, 7) for b in range(1, 7)]
         self.i_damp = [self.real(f"damping_{a}{b}", "output", DAMP_UNITS[a - 1][b - 1],
-                                 f"radiation damping matrix entry ({a}, {b}), global, about G")
+                                 f"water damping -d(load)_{a}/d(velocity)_{b}, global, about G")
                        for a in range(1, 7) for b in range(1, 7)]
         self.i_stiff = [self.real(f"stiffness_{a}{b}", "output", STIFF_UNITS[a - 1][b - 1],
                                   f"hydrostatic stiffness d(force, moment)_{a}/d(heave, pitch, roll)_{b}")
@@ -79,7 +80,7 @@ class RowsimHydrodynamics(RowsimSlave):
         K, hs = hd.hydrostatic_jacobian(pos, *ang)
         w = hd.loads(pos, R, vb, wb, hydrostatics=hs)
         A = hd.added_mass_global(R)
-        D = hd.damping_global(R)
+        D = hd.load_velocity_jacobian(vb, wb, hs, R)
         point = np.concatenate([[pos[2], ang[1], ang[2]], R @ vb, R @ wb])
         vals = np.concatenate([w["force"], w["moment"], np.ravel(A), np.ravel(D), np.ravel(K),
                                point, [w["resistance"], w["wetted_area"]]])
