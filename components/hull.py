@@ -35,7 +35,9 @@ _I3 = np.eye(3)
 
 
 def _cross1(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def _rotation_single(yaw, pitch, roll):
@@ -49,6 +51,8 @@ def _rotation_single(yaw, pitch, roll):
 
 def rotation_matrix(yaw, pitch, roll):
     """R = Rz(yaw) Ry(pitch) Rx(roll), boat to global, shape (..., 3, 3)."""
+    if np.ndim(yaw) == 0 and np.ndim(pitch) == 0 and np.ndim(roll) == 0:
+        return _rotation_single(float(yaw), float(pitch), float(roll))
     cy, sy = np.cos(yaw), np.sin(yaw)
     cp, sp = np.cos(pitch), np.sin(pitch)
     cr, sr = np.cos(roll), np.sin(roll)

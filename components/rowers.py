@@ -275,15 +275,24 @@ class Rowers:
         if self._table is None:
             grid = np.linspace(0.0, 1.0, 2049)
             p = self.phase_moments(grid[:-1])
-            self._keys = [(k, p[k].shape[1:]) for k in p]
+            self._keys = [(k, p[k].shape[1:], int(np.prod(p[k].shape[1:]))) for k in p]
             flat = np.concatenate([p[k].reshape(len(grid) - 1, -1) for k in p], axis=1)
             flat = np.vstack([flat, flat[:1]])
             self._table = CubicSpline(grid, flat, axis=0, bc_type="periodic")
-        row = self._table(phase)
+            self._coef, self._knots = self._table.c, self._table.x
+        if np.ndim(phase) == 0:
+            # one phase: evaluate the periodic spline's cubic piece directly (the
+            # same Horner evaluation as CubicSpline.__call__, without its overhead)
+            c, x = self._coef, self._knots
+            j = min(int(phase * (len(x) - 1)), len(x) - 2)
+            d = phase - x[j]
+            row = ((c[0, j] * d + c[1, j]) * d + c[2, j]) * d + c[3, j]
+        else:
+            row = self._table(phase)
         out, i = {}, 0
-        for k, shape in self._keys:
-            n = int(np.prod(shape)) if shape else 1
-            out[k] = row[..., i:i + n].reshape(row.shape[:-1] + shape)
+        lead = row.shape[:-1]
+        for k, shape, n in self._keys:
+            out[k] = row[..., i:i + n].reshape(lead + shape)
             i += n
         return out
 

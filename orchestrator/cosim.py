@@ -172,7 +172,7 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
             steps = ex.steps
         finally:
             ex.free()
-        n_win = min(n_avg, k - 1) if strokes is not None else n_avg
+        n_win = max(1, min(n_avg, k - 1)) if strokes is not None else n_avg
         radii = [float(x) for x in a.get("radii_of_gyration", "0 0 0").split()]
         perf = sampled_performance(obs, k * per - n_win * per, k * per, h, radii)
         return {"boat": system.name, **perf, "t1": (k - n_win) * T, "t2": k * T,

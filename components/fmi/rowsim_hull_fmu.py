@@ -10,7 +10,8 @@ except the water loads, which it linearises about the communication point:
     F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
 
 with q = (heave, pitch, roll), nu = (G_dot, omega), K the hydrostatic
-stiffness and D the radiation damping matrix from the Hydrodynamics FMU and
+stiffness and D the velocity damping (radiation damping plus linearised
+resistance and fin lift) from the Hydrodynamics FMU and
 p the point (q_p, nu_p) at which it evaluated them (an input too: under a
 Jacobi master it is the previous communication point)
 (``linearise_water`` = 0 holds them constant instead). The added-mass
@@ -34,9 +35,9 @@ belong to the step's start (a Jacobi master, libcosim's fixed-step
 algorithm); 2 interpolates linearly between the previous inputs and these,
 for inputs that belong to the step's end (a Gauss-Seidel master that steps
 the rowers and oars before the hull). 1 and 2 make the coupling of these
-smooth, prescribed inputs second order, but measured on both boats they do
-not reduce the error (the water coupling dominates it), so 0 is the
-default (docs/cosimulation.md).
+smooth, prescribed inputs second order, but measured on the LW1x they do
+not reduce the error at 10 and 20 ms, so 0 is the default
+(docs/cosimulation.md).
 """
 from __future__ import annotations
 
