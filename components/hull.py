@@ -135,30 +135,41 @@ class Hull:
 
     def _accelerations_single(self, y, crew, oar_force, oar_moment, water_force,
                               water_moment, added_mass):
-        """``accelerations`` for one state, without broadcasting overhead."""
-        R = _rotation_single(y[3], y[4], y[5])
-        Rt = R.T
+        """``accelerations`` for one state, without broadcasting overhead.
+
+        The same equations, with the boat-frame vectors rotated in one product:
+        J w = R J_b R^T w, I_h w likewise, and R sxv^T R^T w = R (sxv^T w_b).
+        """
+        R = _rotation_single(float(y[3]), float(y[4]), float(y[5]))
         w = np.asarray(y[9:12], dtype=float)
+        wb = w @ R                                   # R^T w
+        sxx = np.asarray(crew["sxx"], dtype=float)
+        sxv = np.asarray(crew["sxv"], dtype=float)
+        Jb = (sxx[0, 0] + sxx[1, 1] + sxx[2, 2]) * _I3 - sxx
+        V = np.empty((3, 9))
+        V[:, 0] = crew["s"]
+        V[:, 1] = crew["s1"]
+        V[:, 2] = crew["s2"]
+        V[:, 3] = crew["sxa"]
+        V[:, 4] = oar_force
+        V[:, 5] = oar_moment
+        V[:, 6] = Jb @ wb
+        V[:, 7] = self.inertia @ wb
+        V[:, 8] = sxv.T @ wb
+        G = R @ V
+        S, Rs1, Rs2, Rsxa, F_oar, M_oar, Jw, Ihw, Cw = G.T
         M_tot = float(self.mass) + float(crew["mass"])
-        S = R @ crew["s"]
-        sxx = np.asarray(crew["sxx"])
-        J = R @ (np.trace(sxx) * _I3 - sxx) @ Rt
-        I_h = R @ self.inertia @ Rt
-        f_c = (_cross1(w, _cross1(w, S)) + 2.0 * _cross1(w, R @ crew["s1"]) + R @ crew["s2"])
-        sxv = np.asarray(crew["sxv"])
-        C = R @ sxv.T @ Rt
-        m_c = (_cross1(w, J @ w) + 2.0 * (w * np.trace(sxv) - C @ w) + R @ crew["sxa"])
-        F_ext = M_tot * self.g_vec + water_force + R @ oar_force
-        M_ext = _cross1(S, self.g_vec) + water_moment + R @ oar_moment
+        f_c = _cross1(w, _cross1(w, S)) + 2.0 * _cross1(w, Rs1) + Rs2
+        m_c = _cross1(w, Jw) + 2.0 * (w * (sxv[0, 0] + sxv[1, 1] + sxv[2, 2]) - Cw) + Rsxa
         rhs = np.empty(6)
-        rhs[:3] = F_ext - f_c
-        rhs[3:] = M_ext - _cross1(w, I_h @ w) - m_c
+        rhs[:3] = M_tot * self.g_vec + water_force + F_oar - f_c
+        rhs[3:] = _cross1(S, self.g_vec) + water_moment + M_oar - _cross1(w, Ihw) - m_c
         Sx = np.array([[0.0, -S[2], S[1]], [S[2], 0.0, -S[0]], [-S[1], S[0], 0.0]])
         A = np.array(added_mass, dtype=float)
         A[:3, :3] += M_tot * _I3
         A[:3, 3:] -= Sx
         A[3:, :3] += Sx
-        A[3:, 3:] += I_h + J
+        A[3:, 3:] += R @ (self.inertia + Jb) @ R.T
         acc = np.linalg.solve(A, rhs)
         return acc[:3], acc[3:]
 

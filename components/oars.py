@@ -114,9 +114,13 @@ class Oars:
         self.period = stroke.stroke_period(cadence)
         self.drive_time = stroke.drive_time(self.period, *drive_time_law)
         self.balance = balance
+        self._scalar = (np.ndim(self.period) == 0 and np.ndim(peak_fraction) == 0 and all(
+            np.ndim(v) == 0 for v in self.fx_max + self.fx_min + self.fz_max + self.fz_min))
 
     def oarlock_forces(self, t):
         """Oarlock forces F_o, boat frame, shape (..., n_oarlocks, 3), N."""
+        if self._scalar and np.ndim(t) == 0:
+            return self._oarlock_forces_single(float(t))
         ts = stroke.phase_time(t, self.period)
         cols = []
         for i, j in enumerate(self.rower):
@@ -127,6 +131,25 @@ class Oars:
                              k * self.fz_min[j], self.peak_fraction)
             cols.append(np.stack(np.broadcast_arrays(fx, 0.0 * fx, fz), axis=-1))
         return np.stack(cols, axis=-2)
+
+    def _oarlock_forces_single(self, t):
+        """``oarlock_forces`` at one time with scalar parameters (same curves)."""
+        T, tau, beta = float(self.period), float(self.drive_time), float(self.peak_fraction)
+        ts = t % T
+        if ts < tau:
+            b = drive_shape_coefficient(beta)
+            s = ts / tau
+            shape = s * (1.0 - s) * (1.0 + b * s) / (beta * (1.0 - beta) * (1.0 + b * beta))
+            key = (self.fx_max, self.fz_max)
+        else:
+            shape = 4.0 * (ts - tau) * (T - ts) / (T - tau) ** 2
+            key = (self.fx_min, self.fz_min)
+        out = np.zeros((len(self.rower), 3))
+        for i, j in enumerate(self.rower):
+            k = float(self.share[i]) * shape
+            out[i, 0] = k * float(key[0][j])
+            out[i, 2] = k * float(key[1][j])
+        return out
 
     def loads(self, t, hands, roll=0.0, roll_rate=0.0):
         """Force and moment (about G) of the oars and balance on boat plus crew.

@@ -1,0 +1,41 @@
+"""The unbatched fast paths (used by the FMUs and the reference for one state)
+agree with the batched code they shortcut."""
+import numpy as np
+
+from components.hull import rotation_matrix
+from orchestrator import reference
+
+
+def test_single_state_accelerations_match_batched(m4):
+    y = reference.initial_state(m4, 5.0)
+    y[3:6] = [0.01, 0.02, -0.03]
+    y[7], y[9:12] = 0.1, [0.1, -0.2, 0.05]
+    crew = m4.rowers.moments(0.3)
+    A = m4.hydrodynamics.added_mass_global(rotation_matrix(*y[3:6]))
+    loads = [np.array([1.0, 2, 3]), np.array([4.0, 5, 6]), np.array([7.0, 8, 900]),
+             np.array([1.0, -2, 3]), A]
+    fast = np.concatenate(m4.hull.accelerations(y, crew, *loads))
+    batched = m4.hull.accelerations(y[None], {k: np.asarray(v)[None] for k, v in crew.items()},
+                                    *[x[None] for x in loads])
+    assert np.allclose(fast, np.concatenate([batched[0][0], batched[1][0]]), rtol=1e-12, atol=1e-12)
+    d1 = m4.hull.derivative(y, fast[:3], fast[3:])
+    d2 = m4.hull.derivative(y[None], fast[None, :3], fast[None, 3:])[0]
+    assert np.allclose(d1, d2, rtol=1e-14, atol=1e-14)
+
+
+def test_single_time_oarlock_forces_match_batched(m4):
+    t = np.linspace(0.0, 5.0, 601)
+    batched = m4.oars.oarlock_forces(t)
+    single = np.array([m4.oars.oarlock_forces(float(ti)) for ti in t])
+    assert np.allclose(single, batched, rtol=1e-12, atol=1e-9)
+
+
+def test_single_phase_crew_table_matches_spline(lw1x):
+    r = lw1x.rowers
+    r.moments(0.0)
+    for t in np.linspace(0.0, 4.0, 97):
+        ph = (t % r.period) / r.period
+        a = r._interpolate(ph)
+        b = r._interpolate(np.array([ph]))
+        for k in a:
+            assert np.allclose(a[k], b[k][0], rtol=1e-12, atol=1e-10), k
