@@ -35,11 +35,11 @@ def run_libcosim(path, step, stop):
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     setup = time.perf_counter() - start
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     ex.simulate_until(int(round(stop * 1e9)))
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
     x = obs.last_real_values(hull, [refs["surge"]])[0]
-    return setup, wall, x
+    return setup, wall, cpu, x
 
 
 def main(argv=None):
@@ -55,7 +55,9 @@ def main(argv=None):
         fmu_build.build_all(tmp)
         path = cosim.export_ssp(b, os.path.join(tmp, "system.ssp"), fmu_dir=tmp,
                                 step=args.step or cosim.DEFAULT_STEP)
+        cpu0 = time.process_time()
         r = cosim.simulate(path, args.master, args.step)
+        cpu_run = time.process_time() - cpu0
         sim = r["t2"]
         n = r["steps"]
         call = r["unit_wall_time"]
@@ -77,14 +79,17 @@ def main(argv=None):
         print(f"  {'master overhead':26s}{master_only:10.3f}{master_only * us:15.1f}")
         print(f"  {'stepping total':26s}{r['master_wall_time']:10.3f}{r['master_wall_time'] * us:15.1f}")
         print()
-        rows = [("rowsim master (stepping)", r["master_wall_time"]),
-                ("rowsim master (whole run)", r["wall_time"])]
+        rows = [("rowsim master (stepping)", r["master_wall_time"], None),
+                ("rowsim master (whole run)", r["wall_time"], cpu_run)]
         if not args.no_libcosim:
-            setup, wall, x = run_libcosim(path, r["step_size"], sim)
-            rows += [("libcosim (stepping)", wall), ("libcosim (with loading)", setup + wall)]
-        print(f"{'engine':28s}{'wall [s]':>10s}{'x real time':>13s}")
-        for name, w in rows:
-            print(f"  {name:26s}{w:10.3f}{sim / w:13.1f}")
+            setup, wall, cpu, x = run_libcosim(path, r["step_size"], sim)
+            rows += [("libcosim (stepping)", wall, cpu), ("libcosim (with loading)", setup + wall, None)]
+            print(f"libcosim: surge at {sim:.1f} s {x:.6f} m, V_X from it "
+                  f"{x / sim:.5f} m/s over the whole run")
+        print(f"{'engine':28s}{'wall [s]':>10s}{'x real time':>13s}{'cpu [s]':>10s}{'x real time (cpu)':>19s}")
+        for name, w, c in rows:
+            extra = f"{c:10.3f}{sim / c:19.1f}" if c else ""
+            print(f"  {name:26s}{w:10.3f}{sim / w:13.1f}{extra}")
         print()
         print(f"(machine load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)")
 
