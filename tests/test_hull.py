@@ -39,3 +39,20 @@ def test_single_phase_crew_table_matches_spline(lw1x):
         b = r._interpolate(np.array([ph]))
         for k in a:
             assert np.allclose(a[k], b[k][0], rtol=1e-12, atol=1e-10), k
+
+
+def test_hydrostatic_jacobian_matches_finite_differences(m4):
+    hd = m4.hydrodynamics
+    y = reference.initial_state(m4, 5.0)
+    pos, ang = y[:3] + [1.0, 0.2, 0.03], (0.05, y[4] + 0.01, 0.04)
+    J, hs = hd.hydrostatic_jacobian(pos, *ang)
+
+    def load(q):
+        h = hd.hydrostatics(np.array([pos[0], pos[1], q[0]]), rotation_matrix(ang[0], q[1], q[2]))
+        return np.concatenate([h["force"], h["moment"]])
+    q = np.array([pos[2], ang[1], ang[2]])
+    fd = np.stack([(load(q + 1e-6 * e) - load(q - 1e-6 * e)) / 2e-6 for e in np.eye(3)], 1)
+    assert np.max(np.abs(J - fd)) < 1e-5 * np.max(np.abs(fd))
+    h0 = hd.hydrostatics(pos, rotation_matrix(*ang))
+    for k in h0:
+        assert np.allclose(hs[k], h0[k], rtol=1e-14, atol=0)
