@@ -154,6 +154,62 @@ class GaussSeidel:
 ALGORITHMS = {"jacobi": Jacobi, "gauss-seidel": GaussSeidel}
 
 
+class Adaptive:
+    """Adaptive macro step by step doubling, with rollback (optional, generic).
+
+    Each attempt saves every unit's FMU state, takes one step H with the
+    base algorithm, records the connected and observed real outputs, rolls
+    back, takes two steps H / 2, and compares: the error estimate is
+    max |y_H - y_H/2| / (atol + rtol |y_H/2|). Accepted (err <= 1), the
+    two half steps stand and H grows (by at most 2); rejected, the units are
+    rolled back and H halves. Needs canGetAndSetFMUstate in every unit.
+    """
+
+    def __init__(self, execution, base="jacobi", rtol=1e-4, atol=1e-8, h_min=1e-6, h_max=None):
+        self.ex = execution
+        self.base = ALGORITHMS[base]()
+        self.rtol, self.atol, self.h_min, self.h_max = rtol, atol, h_min, h_max
+        self.accepted = self.rejected = 0
+        for u, s in execution.slaves.items():
+            if not s.can_state:
+                raise InputError(execution.origin, u, "adaptive stepping needs canGetAndSetFMUstate")
+
+    def _outputs(self):
+        return np.concatenate([b.view.copy() for u in self.ex.order for b in self.ex.get_batches[u]
+                               if b.typ == "Real"] or [np.zeros(0)])
+
+    def advance(self, t_end, h):
+        """Step from ex.time to t_end, starting with step h; returns the last step tried."""
+        ex = self.ex
+        while ex.time < t_end - 1e-12:
+            h = min(h, t_end - ex.time)
+            if self.h_max:
+                h = min(h, self.h_max)
+            saved = ex.save_state()
+            self.base.step(ex, ex.time, h)
+            y_full = self._outputs()
+            ex.restore_state(saved)
+            self.base.step(ex, ex.time, 0.5 * h)
+            self.base.step(ex, ex.time + 0.5 * h, 0.5 * h)
+            y_half = self._outputs()
+            err = float(np.max(np.abs(y_full - y_half) / (self.atol + self.rtol * np.abs(y_half)))) \
+                if y_half.size else 0.0
+            if err <= 1.0 or h <= self.h_min:
+                ex.free_state(saved)
+                ex.time += h
+                ex.steps += 1
+                self.accepted += 1
+                for o in ex.observers:
+                    o.observe(ex, ex.time)
+                h *= min(2.0, max(0.5, 0.9 / np.sqrt(max(err, 1e-12))))
+            else:
+                ex.restore_state(saved)
+                ex.free_state(saved)
+                self.rejected += 1
+                h *= 0.5
+        return h
+
+
 class TimeSeries:
     """Records variables (``unit.variable`` names) at every communication point."""
 
@@ -347,6 +403,23 @@ class Execution:
         n = int(round((t_end - self.time) / h))
         for _ in range(n):
             self.step(h)
+
+    def save_state(self):
+        """Every unit's FMU state and the master's buffers (for a rollback)."""
+        return ({u: s.fmu.getFMUstate() for u, s in self.slaves.items()},
+                {u: [b.view.copy() for b in self.get_batches[u]] for u in self.order})
+
+    def restore_state(self, saved):
+        states, bufs = saved
+        for u, st in states.items():
+            self.slaves[u].fmu.setFMUstate(st)
+        for u in self.order:
+            for b, v in zip(self.get_batches[u], bufs[u]):
+                b.view[:] = v
+
+    def free_state(self, saved):
+        for u, st in saved[0].items():
+            self.slaves[u].fmu.freeFMUstate(st)
 
     def unit_times(self):
         """Wall time spent in each unit's FMI calls (s)."""

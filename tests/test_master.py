@@ -25,7 +25,8 @@ def mass_spring_ssp(tmp_path_factory):
     out = tmp_path_factory.mktemp("ms")
     files = {}
     for side in ("a", "b"):
-        p = FmuBuilder.build_FMU(os.path.join(HERE, "fmus", f"rowsim_test_mass_{side}.py"), dest=str(out))
+        p = FmuBuilder.build_FMU(os.path.join(HERE, "fmus", f"rowsim_test_mass_{side}.py"), dest=str(out),
+                                 canGetAndSetFMUstate=True)
         files[f"resources/{os.path.basename(p)}"] = str(p)
     comps = [ssp.Component("A", "resources/RowsimTestMassA.fmu", parameters={
                  "m": ("Real", M1), "k": ("Real", K1), "x0": ("Real", X10)}),
@@ -92,3 +93,22 @@ def test_unknown_connector_is_reported(mass_spring_ssp, tmp_path):
     with pytest.raises(ssp.InputError) as e:
         master.Execution(system, folder, "jacobi", origin="mass_spring.ssp")
     assert "A.nonexistent" in str(e.value) and "mass_spring.ssp" in str(e.value)
+
+
+def test_adaptive_step_meets_tolerance_with_rollback(mass_spring_ssp):
+    """Step doubling with rollback: tighter tolerance, smaller error, some rejections."""
+    errors = []
+    for rtol in (1e-2, 1e-3):
+        system, folder = ssp.read(mass_spring_ssp)
+        ex = master.Execution(system, folder, "jacobi", observed=["A.x", "B.x", "A.v", "B.v"])
+        try:
+            ex.initialize()
+            ad = master.Adaptive(ex, "jacobi", rtol=rtol, atol=1e-6)
+            ad.advance(5.0, 0.05)
+            assert abs(ex.time - 5.0) < 1e-9
+            got = np.array([ex.value(n) for n in ("A.x", "B.x", "A.v", "B.v")])
+            errors.append(np.max(np.abs(got - exact(5.0))))
+            assert ad.accepted > 0 and ad.rejected > 0
+        finally:
+            ex.free()
+    assert errors[1] < errors[0] / 3, errors
