@@ -90,6 +90,7 @@ def boat_system(boat: Boat, fmu_paths: dict, step=DEFAULT_STEP) -> ssp.System:
         sc["boat"]["name"], comps, [ssp.Connection(*k) for k in conns], 0.0,
         (s["max_strokes"] + s["averaging_strokes"]) * period,
         annotations={"step_size": step_for(period, step), "stroke_period": period,
+                     "drive_time": boat.drive_time,
                      "averaging_strokes": s["averaging_strokes"],
                      "steady_tolerance": s["steady_tolerance"], "max_strokes": s["max_strokes"],
                      "radii_of_gyration": " ".join(map(repr, sc["hull"]["radii_of_gyration"]))})
@@ -177,7 +178,9 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
         perf = sampled_performance(obs, k * per - n_win * per, k * per, h, radii)
         return {"boat": system.name, **perf, "t1": (k - n_win) * T, "t2": k * T,
                 "stop_time": k * T, "step_size": h, "steps": steps, "engine": "cosim",
+                "method": "RK4 in the hull FMU, one substep a macro step",
                 "master": master, "strokes": k, "stroke_period": T,
+                "drive_time": float(a["drive_time"]) if "drive_time" in a else None,
                 "unit_wall_time": unit_times, "unit_physics_time": physics,
                 "master_wall_time": master_time,
                 "wall_time": time.perf_counter() - wall}

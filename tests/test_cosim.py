@@ -42,6 +42,20 @@ def _reference_cached(request, name, boat):
     return _REF[name]
 
 
+def test_cli_cosim_prints_the_reference_keys(lw1x_ssp):
+    r = _cli("simulate", LW1X, "--engine", "cosim", "--ssp", lw1x_ssp, "--step", "0.04")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    keys = {"boat", "mean_surge_velocity", "energy_ratio", "race_time_2000m", "t1", "t2",
+            "stop_time", "step_size", "steps", "engine", "method", "strokes", "stroke_period",
+            "drive_time", "mean_blade_thrust", "mean_resistance", "resistance_per_speed_squared",
+            "rms_translational_velocity", "rms_rotational_velocity", "wall_time"}
+    assert keys <= set(out) and out["engine"] == "cosim" and out["step_size"] == 0.04
+    assert set(out["unit_wall_time"]) == {"Rowers", "Oars", "Hull", "Hydrodynamics"}
+    # cycle-mean force balance; at 40 ms (50 samples a stroke) measured 2.6 % apart
+    assert abs(out["mean_blade_thrust"] / out["mean_resistance"] - 1) < 0.05
+
+
 def test_ssp_describes_units_connections_and_values(lw1x_ssp, lw1x):
     system, folder = ssp.read(lw1x_ssp)
     try:
