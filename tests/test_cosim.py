@@ -111,6 +111,8 @@ def _bad_ssp(tmp_path, lw1x_ssp, kind):
                 if n != "modelDescription.xml":
                     dst.writestr(n, src.read(n))
         items[fmu] = buf.getvalue()
+    if kind == "nofmu":
+        del items["resources/RowsimHull.fmu"]
     if kind == "fmunotzip":
         items["resources/RowsimOars.fmu"] = b"not a zip"
     with zipfile.ZipFile(p, "w") as z:
@@ -122,7 +124,7 @@ def _bad_ssp(tmp_path, lw1x_ssp, kind):
 @pytest.mark.parametrize("kind,needle", [
     ("missing", "no such file"), ("notzip", "not a zip"), ("nossd", "SystemStructure.ssd"),
     ("badconnector", "Rowers.crew_massx"), ("nomd", "modelDescription.xml"),
-    ("fmunotzip", "not a zip")])
+    ("fmunotzip", "not a zip"), ("nofmu", "Hull (resources/RowsimHull.fmu)")])
 def test_bad_ssp_exits_2_naming_file_and_element(tmp_path, lw1x_ssp, kind, needle):
     path = _bad_ssp(tmp_path, lw1x_ssp, kind)
     r = _cli("simulate", LW1X, "--engine", "cosim", "--ssp", path)
