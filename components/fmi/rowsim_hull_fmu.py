@@ -1,0 +1,196 @@
+"""Hull FMU: Newton-Euler of hull plus crew (components/hull.py), integrated
+across each macro step.
+
+State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
+(m/s, global) and omega (rad/s, global). Over a communication step
+[t, t + h] the FMU integrates its state with ``substeps`` classical RK4
+steps, holding its inputs at the values the master set (zero-order hold),
+except the water loads, which it linearises about the communication point:
+
+    F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
+
+with q = (heave, pitch, roll), nu = (G_dot, omega), K the hydrostatic
+stiffness and D the velocity damping (radiation damping plus linearised
+resistance and fin lift) from the Hydrodynamics FMU and
+p the point (q_p, nu_p) at which it evaluated them (an input too: under a
+Jacobi master it is the previous communication point)
+(``linearise_water`` = 0 holds them constant instead). The added-mass
+matrix is an input too: the hull adds it to its own 6 x 6 acceleration
+system (Hull.accelerations), so the added-mass force is treated implicitly
+inside this unit and no algebraic loop crosses FMUs. Held constant, the
+stiff hydrostatic and radiation terms make the explicit coupling unstable in
+pitch at 10 ms (docs/cosimulation.md).
+
+Inputs: the crew's mass moments (Rowers FMU, boat frame about G), the oars'
+force and moment (Oars FMU, boat frame, about G), the water force and moment
+(Hydrodynamics FMU, global, about G) and the added-mass matrix (global).
+Outputs: pose, surge_velocity (global X velocity of G) and the other global
+velocities, boat-frame velocities, roll and roll_rate.
+Get/set FMU state saves the whole state vector, so a master can roll back.
+
+Crew and oar inputs across the step (parameter ``input_interpolation``):
+0 holds them (zero-order hold, first-order coupling); 1 extrapolates them
+linearly from this and the previous communication point, for inputs that
+belong to the step's start (a Jacobi master, libcosim's fixed-step
+algorithm); 2 interpolates linearly between the previous inputs and these,
+for inputs that belong to the step's end (a Gauss-Seidel master that steps
+the rowers and oars before the hull). 1 and 2 make the coupling of these
+smooth, prescribed inputs second order, but measured on the LW1x they do
+not reduce the error at 10 and 20 ms, so 0 is the default
+(docs/cosimulation.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from components import build as _build
+from components.fmi.adapter import AXES, RowsimSlave
+from components.fmi.rowsim_hydro_fmu import AM_UNITS, DAMP_UNITS, STIFF_UNITS
+
+PAIRS = [a + b for a in AXES for b in AXES]
+STATE = [("surge", "m", "X of the hull's centre of gravity G, global"),
+         ("sway", "m", "Y of G, global"), ("heave", "m", "Z of G, global"),
+         ("yaw", "rad", "yaw angle psi"), ("pitch", "rad", "pitch angle theta (bow down positive)"),
+         ("roll", "rad", "roll angle phi (port side up positive)"),
+         ("surge_velocity", "m/s", "global X velocity of G"),
+         ("sway_velocity", "m/s", "global Y velocity of G"),
+         ("heave_velocity", "m/s", "global Z velocity of G"),
+         ("angular_velocity_x", "rad/s", "angular velocity, global x"),
+         ("angular_velocity_y", "rad/s", "angular velocity, global y"),
+         ("angular_velocity_z", "rad/s", "angular velocity, global z")]
+
+
+class RowsimHull(RowsimSlave):
+    UNIT = "hull"
+    description = "rowsim hull unit: 6-DOF Newton-Euler of hull plus crew (components/hull.py)"
+    PARAMETER_PREFIXES = ("hull.mass", "hull.radii_of_gyration", "water.gravity")
+
+    def declare(self):
+        self._parameter("substeps", 1)
+        self._parameter("linearise_water", 1)
+        self._parameter("input_interpolation", 0)
+        self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
+                       for n, u, d in STATE]
+        i = "input"
+        self.i_mass = self.real("crew_mass", i, "kg", "total crew mass", start=60.0)
+        self.i_s = self.vector("s", i, "kg.m", "crew first mass moment, boat frame")
+        self.i_s1 = self.vector("s1", i, "kg.m/s", "time derivative of s")
+        self.i_s2 = self.vector("s2", i, "kg.m/s2", "second time derivative of s")
+        self.i_sxx = self.vector("sxx", i, "kg.m2", "crew second mass moment", PAIRS)
+        self.i_sxv = self.vector("sxv", i, "kg.m2/s", "sum m x x'^T", PAIRS)
+        self.i_sxa = self.vector("sxa", i, "kg.m2/s2", "sum m x cross x''")
+        self.i_of = self.vector("oar_force", i, "N", "oars' force, boat frame")
+        self.i_om = self.vector("oar_moment", i, "N.m", "oars' moment about G, boat frame")
+        self.i_wf = self.vector("water_force", i, "N", "water force, global")
+        self.i_wm = self.vector("water_moment", i, "N.m", "water moment about G, global")
+        self.i_am = [self.real(f"added_mass_{a}{b}", i, AM_UNITS[a - 1][b - 1],
+                               f"added-mass matrix entry ({a}, {b}), global, about G")
+                     for a in range(1, 7) for b in range(1, 7)]
+        self.i_damp = [self.real(f"damping_{a}{b}", i, DAMP_UNITS[a - 1][b - 1],
+                                 f"radiation damping matrix entry ({a}, {b}), global, about G")
+                       for a in range(1, 7) for b in range(1, 7)]
+        self.i_stiff = [self.real(f"stiffness_{a}{b}", i, STIFF_UNITS[a - 1][b - 1],
+                                  f"hydrostatic stiffness d(force, moment)_{a}/d(heave, pitch, roll)_{b}")
+                        for a in range(1, 7) for b in range(1, 4)]
+        self.i_point = ([self.real(f"point_{n}", i, u, f"{n} at which the water loads were evaluated")
+                         for n, u in (("heave", "m"), ("pitch", "rad"), ("roll", "rad"))]
+                        + self.vector("point_velocity", i, "m/s", "G_dot (global) at the evaluation point")
+                        + self.vector("point_angular_velocity", i, "rad/s",
+                                      "omega (global) at the evaluation point"))
+        self.i_crew = ([self.i_mass] + self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv
+                       + self.i_sxa + self.i_of + self.i_om)
+        self.u_prev = None
+        o = "output"
+        self.i_state = [self.real(n, o, u, d) for n, u, d in STATE]
+        self.i_vb = self.vector("velocity_boat", o, "m/s", "velocity of G, boat frame")
+        self.i_wb = self.vector("angular_velocity_boat", o, "rad/s", "angular velocity, boat frame")
+        self.i_roll_rate = self.real("roll_rate", o, "rad/s", "roll rate (boat-frame x angular velocity)")
+        self.y = None
+
+    def build(self, sc):
+        return _build.build_hull(sc)
+
+    def on_built(self):
+        self.y = np.array([self.r[i] for i in self.i_init])
+        self.u_prev = None
+
+    def _inputs(self):
+        r = self.r
+        g = lambda idx: np.array([r[i] for i in idx])
+        return (g(self.i_crew), g(self.i_wf), g(self.i_wm), g(self.i_am).reshape(6, 6))
+
+    @staticmethod
+    def _crew(u):
+        """Crew dict and oar force, moment from the crew-and-oar input vector u."""
+        crew = {"mass": u[0], "s": u[1:4], "s1": u[4:7], "s2": u[7:10],
+                "sxx": u[10:19].reshape(3, 3), "sxv": u[19:28].reshape(3, 3), "sxa": u[28:31]}
+        return crew, u[31:34], u[34:37]
+
+    def advance(self, t, h):
+        if not self._built:
+            self._refresh()
+        hull = self.component
+        u, wf, wm, A = self._inputs()
+        mode = int(self.params["input_interpolation"])
+        if self.u_prev is None or mode == 0:
+            du = np.zeros_like(u)
+        elif mode == 1:       # inputs at t: extrapolate along the last interval
+            du = (u - self.u_prev) / self.h_prev
+        else:                 # inputs at t + h: interpolate from the previous ones
+            du = (u - self.u_prev) / h
+            u = self.u_prev
+        u_start = u
+        w0 = np.concatenate([wf, wm])
+        y0 = self.y
+        if int(self.params["linearise_water"]):
+            K = np.array([self.r[i] for i in self.i_stiff]).reshape(6, 3)
+            D = np.array([self.r[i] for i in self.i_damp]).reshape(6, 6)
+        else:
+            K, D = np.zeros((6, 3)), np.zeros((6, 6))
+        p = np.array([self.r[i] for i in self.i_point])
+        q0, nu0 = p[:3], p[3:]
+
+        def f(y, s):
+            w = w0 + K @ (y[[2, 4, 5]] - q0) - D @ (y[6:12] - nu0)
+            crew, of, om = self._crew(u_start + s * du)
+            return hull.derivative(y, *hull.accelerations(y, crew, of, om, w[:3], w[3:], A))
+
+        n = max(int(self.params["substeps"]), 1)
+        dt = h / n
+        y = self.y
+        for k in range(n):
+            s0 = k * dt
+            k1 = f(y, s0)
+            k2 = f(y + 0.5 * dt * k1, s0 + 0.5 * dt)
+            k3 = f(y + 0.5 * dt * k2, s0 + 0.5 * dt)
+            k4 = f(y + dt * k3, s0 + dt)
+            y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        if not np.all(np.isfinite(y)) or abs(y[5]) >= 0.5 * math.pi:
+            self.log(f"hull state left the physical range at t = {t + h:.4f} s "
+                     f"(roll {y[5]:.3g} rad)")
+            return False
+        self.y = y
+        self.u_prev = np.array([self.r[i] for i in self.i_crew])
+        self.h_prev = h
+        return True
+
+    def evaluate(self):
+        r = self.r
+        R, vb, wb = self.component.boat_velocities(self.y)
+        for i, v in zip(self.i_state, self.y.tolist()):
+            r[i] = v
+        for i, v in zip(self.i_vb + self.i_wb, vb.tolist() + wb.tolist()):
+            r[i] = v
+        r[self.i_roll_rate] = float(wb[0])
+
+    def internal_state(self):
+        return {"y": None if self.y is None else self.y.tolist(),
+                "u_prev": None if self.u_prev is None else self.u_prev.tolist(),
+                "h_prev": getattr(self, "h_prev", None)}
+
+    def set_internal_state(self, s):
+        self.y = None if s["y"] is None else np.array(s["y"])
+        self.u_prev = None if s["u_prev"] is None else np.array(s["u_prev"])
+        self.h_prev = s["h_prev"]
