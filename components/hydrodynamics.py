@@ -39,6 +39,18 @@ T_s = [1, -[c_s]x], symmetric and positive semi-definite by construction.
 They enter as -M_s alpha_ddot - S_s alpha_dot, in the boat frame, order
 surge, sway, heave, roll, pitch, yaw.
 
+Radiation from the boundary-element solver (issue 3): when the boat file names
+a coefficient file (hydrodynamics.coefficients, written by ``rowsim hull``),
+the added-mass and damping matrices are Capytaine's, tabulated over
+cadences 20-48 /min and interpolated linearly in frequency to 2 pi / T
+(elementwise, so arrays of cadences work); the strip estimates above are then
+not used. docs/hull-hydrodynamics.md.
+
+The damping acts on the secondary motions only (model.md section 5): the
+surge velocity enters it relative to the reference speed (the race speed of
+the boat file), as zero-speed radiation theory has no steady part. The strip
+damping has no surge terms, so there this changes nothing.
+
 Fin (skeg): not in the paper, which has no force resisting a steady yaw rate
 or drift; added so that a sweep boat keeps its course (docs/model-choices.md).
 A low-aspect-ratio lifting surface of area A_f at (x_f, 0, z_f):
@@ -80,8 +92,10 @@ class Hydrodynamics:
     def __init__(self, shape: HullShape, rho, g, nu, form_factor, reference_speed,
                  shape_drag_coefficient, wave_drag_coefficient, drag_scale,
                  heave_added_mass_coefficient, sway_added_mass_coefficient,
-                 sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0)):
+                 sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0),
+                 coefficients=None):
         self.shape = shape
+        self.reference_speed = reference_speed
         self.rho, self.g, self.nu = rho, g, nu
         self.friction_coefficient = ittc57_friction(reference_speed * shape.length / nu)
         self.C_v = (1.0 + form_factor) * self.friction_coefficient
@@ -95,6 +109,13 @@ class Hydrodynamics:
         self.x_s, self.dx = shape.station_x()
         self.a_s = shape.station_radius(self.x_s)
         self.centres = np.stack([self.x_s, 0.0 * self.x_s, shape.centre_z + 0.0 * self.x_s], -1)
+        if coefficients is not None:
+            freqs, A, B = coefficients
+            self.radiation_source = "boundary-element"
+            self.added_mass = interpolate_matrices(freqs, A, frequency)
+            self.damping = interpolate_matrices(freqs, B, frequency)
+            return
+        self.radiation_source = "strip"
         self.added_mass = self._strip_matrix(
             surge=lamb_surge_coefficient(shape.length, 2.0 * shape.section_radius)
             * rho * 0.5 * np.pi * self.a_s ** 2,
@@ -157,6 +178,7 @@ class Hydrodynamics:
         hs = self.hydrostatics(position, rotation)
         R_drag = self.resistance(velocity_boat[..., 0], hs)
         nu6 = np.concatenate([velocity_boat, angular_velocity_boat], axis=-1)
+        nu6[..., 0] -= self.reference_speed          # secondary surge velocity
         damp = -matvec6(self.damping, nu6)
         u, v, w = velocity_boat[..., 0], velocity_boat[..., 1], velocity_boat[..., 2]
         p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]
@@ -176,6 +198,22 @@ class Hydrodynamics:
         Rb[..., :3, :3] = rotation
         Rb[..., 3:, 3:] = rotation
         return Rb @ self.added_mass @ np.swapaxes(Rb, -1, -2)
+
+
+def interpolate_matrices(frequencies, matrices, frequency):
+    """Matrices (n, 6, 6) tabulated at increasing ``frequencies`` (n,), linearly
+    interpolated to ``frequency`` (scalar or array): shape frequency.shape + (6, 6).
+    Outside the tabulated range raises ValueError (no extrapolation)."""
+    f = np.asarray(frequencies, dtype=float)
+    w = np.asarray(frequency, dtype=float)
+    lo, hi = f[0], f[-1]
+    if np.any(w < lo * (1 - 1e-12)) or np.any(w > hi * (1 + 1e-12)):
+        raise ValueError(f"stroke frequency {np.min(w):.4f}..{np.max(w):.4f} rad/s outside the "
+                         f"tabulated {lo:.4f}..{hi:.4f} rad/s (cadence "
+                         f"{lo * 30 / np.pi:.0f}..{hi * 30 / np.pi:.0f} /min)")
+    i = np.clip(np.searchsorted(f, w, side="right") - 1, 0, f.size - 2)
+    t = np.clip((w - f[i]) / (f[i + 1] - f[i]), 0.0, 1.0)[..., None, None]
+    return np.array((1.0 - t) * matrices[i] + t * matrices[i + 1])
 
 
 def matvec6(M, v):

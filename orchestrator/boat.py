@@ -1,6 +1,7 @@
 """Build the four units of a boat from a validated scenario (model.md sections 2-5)."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,13 +84,26 @@ def build(sc) -> Boat:
                 [t["fz_min"]] * len(masses), t["peak_fraction"], t["cadence"], law,
                 balance=(c["balance_stiffness"], c["balance_damping"]))
     hd, w, fin = sc["hydrodynamics"], sc["water"], sc["hull"]["fin"]
+    coefficients = None
+    if "coefficients" in hd:         # resolved and checked against the hull by scenario.validate
+        from . import hull_bem
+        from .scenario import ScenarioError
+        file = hd["coefficients"]
+        data = hull_bem.read(file, file)
+        boat_file = hull_bem.boat_file_of(data, file)
+        coefficients = hull_bem.arrays(hull_bem.check(data, sc, file, boat_file))
+        if not coefficients[0][0] <= 2.0 * np.pi / period <= coefficients[0][-1]:
+            raise ScenarioError(boat_file, "technique.cadence",
+                                f"cadence {t['cadence']:g} /min outside the cadences tabulated in "
+                                f"{os.path.basename(file)} ({min(data['cadences']):g}.."
+                                f"{max(data['cadences']):g} /min)")
     hydro = Hydrodynamics(
         hull_shape(sc), w["density"], w["gravity"], w["kinematic_viscosity"],
         hd["form_factor"], hd["reference_speed"], hd["shape_drag_coefficient"],
         hd["wave_drag_coefficient"], hd["drag_scale"], hd["heave_added_mass_coefficient"],
         hd["sway_added_mass_coefficient"], hd["sway_damping_coefficient"],
         frequency=2.0 * np.pi / period,
-        fin=(fin["area"], fin["span"], fin["x"], fin["z"]))
+        fin=(fin["area"], fin["span"], fin["x"], fin["z"]), coefficients=coefficients)
     hull = Hull(sc["hull"]["mass"], sc["hull"]["radii_of_gyration"], w["gravity"])
     return Boat(sc, hull, rowers, oars, hydro, period, tau)
 

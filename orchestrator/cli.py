@@ -2,6 +2,7 @@
 
     rowsim simulate SCENARIO [--json] [--out DIR] [--set key=value ...]
     rowsim calibrate SCENARIO --target V_X [--set key=value ...]
+    rowsim hull SCENARIO [--json] [--panels-length N] [--panels-girth N] [--cadences LIST] [--out FILE]
 
 Bad input: one line on stderr naming the file and the key, exit status 2.
 A diverging simulation: exit status 1 with when and which quantity.
@@ -47,6 +48,21 @@ def _parser():
     c.add_argument("scenario")
     c.add_argument("--target", type=float, required=True, help="target V_X, m/s")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    from components import hull_mesh
+    h = sub.add_parser("hull", help="compute the hull's radiation and hydrostatic coefficients "
+                                    "with Capytaine and write them beside the boat file")
+    h.add_argument("scenario")
+    h.add_argument("--json", action="store_true",
+                   help="print the coefficients at the stroke frequency as one JSON object")
+    h.add_argument("--panels-length", type=int, default=hull_mesh.PANELS_LENGTH,
+                   help=f"panels along the hull (default {hull_mesh.PANELS_LENGTH})")
+    h.add_argument("--panels-girth", type=int, default=hull_mesh.PANELS_GIRTH,
+                   help=f"panels round the immersed section, even (default {hull_mesh.PANELS_GIRTH})")
+    h.add_argument("--cadences", help="comma-separated cadences (strokes/min) to tabulate "
+                                      "(default 20,22,...,48)")
+    h.add_argument("--out", help="data file to write (default: the boat file's "
+                                 "hydrodynamics.coefficients, else STEM.hydro.json beside it)")
+    h.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     return p
 
 
@@ -168,10 +184,48 @@ def cmd_calibrate(args):
     return 0
 
 
+def cmd_hull(args):
+    from . import hull_bem
+    data = scenario.with_overrides(scenario.load(args.scenario, check_coefficients=False),
+                                   args.set, args.scenario, check_coefficients=False)
+    if args.panels_length < 4 or args.panels_girth < 4 or args.panels_girth % 2:
+        raise UsageError("--panels-length must be >= 4 and --panels-girth an even number >= 4")
+    cadences = hull_bem.CADENCES
+    if args.cadences:
+        try:
+            cadences = [float(c) for c in args.cadences.split(",")]
+        except ValueError:
+            raise UsageError(f"--cadences: expected numbers separated by commas, got {args.cadences!r}")
+        if len(cadences) < 2 or min(cadences) <= 0:
+            raise UsageError("--cadences needs at least two positive cadences")
+    out = args.out or data["hydrodynamics"].get("coefficients") or hull_bem.default_path(args.scenario)
+    result = hull_bem.compute(data, args.panels_length, args.panels_girth, cadences=cadences,
+                              boat_file=args.scenario,
+                              report=lambda m: sys.stderr.write(m + "\n"))
+    hull_bem.write(result, out)
+    if args.json:
+        print(json.dumps({**hull_bem.summary_json(result), "data_file": out}, indent=2))
+    else:
+        k = result["stroke_index"]
+        A, B, K = (np.array(result[n][k]) if n != "hydrostatic_stiffness" else np.array(result[n])
+                   for n in ("added_mass", "radiation_damping", "hydrostatic_stiffness"))
+        print(f"{out}: Capytaine {result['solver']['version']}, {result['mesh']['immersed_panels']} "
+              f"immersed panels, {len(result['frequencies'])} frequencies, "
+              f"{result['wall_time']:.1f} s")
+        print(f"at {result['cadences'][k]:g} /min (omega {result['frequencies'][k]:.4f} rad/s): "
+              f"A11 {A[0, 0]:.3f} A22 {A[1, 1]:.2f} A33 {A[2, 2]:.2f} kg, A55 {A[4, 4]:.2f} kg m^2; "
+              f"B33 {B[2, 2]:.2f} kg/s; K33 {K[2, 2]:.1f} N/m, K44 {K[3, 3]:.2f} N m/rad, "
+              f"K55 {K[4, 4]:.1f} N m/rad")
+        print(f"displaced volume {result['displaced_volume']:.5f} m^3 (design "
+              f"{result['design_volume']:.5f}), wetted area {result['wetted_area']:.4f} m^2")
+    return 0
+
+
 def main(argv=None):
     try:
         args = _parser().parse_args(argv)
-        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate}[args.command](args)
+        return {"simulate": cmd_simulate, "calibrate": cmd_calibrate,
+                "hull": cmd_hull}[args.command](args)
     except UsageError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2

@@ -58,6 +58,7 @@ SCHEMA = {
         "heave_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
         "sway_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
         "sway_damping_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "coefficients": F("str", required=False),
     },
     "rigging": {
         "oar_length": F("float", **POS), "inboard": F("float", **POS),
@@ -97,8 +98,11 @@ SCHEMA = {
 }
 
 
-def load(path):
-    """Read and validate a scenario file; returns the nested dict."""
+def load(path, check_coefficients=True):
+    """Read and validate a scenario file; returns the nested dict.
+
+    check_coefficients=False skips the hull coefficient file's check (for
+    ``rowsim hull``, which regenerates it)."""
     try:
         with open(path, "rb") as fh:
             data = tomllib.load(fh)
@@ -108,7 +112,7 @@ def load(path):
         raise ScenarioError(path, None, f"not valid TOML ({exc})") from None
     except OSError as exc:
         raise ScenarioError(path, None, f"cannot read ({exc.strerror})") from None
-    validate(data, path)
+    validate(data, path, check_coefficients)
     return data
 
 
@@ -142,7 +146,7 @@ def apply_override(data, key, text, path):
     node[parts[-1]] = value
 
 
-def with_overrides(data, overrides, path):
+def with_overrides(data, overrides, path, check_coefficients=True):
     """A validated copy of ``data`` with ``key=value`` overrides applied."""
     data = copy.deepcopy(data)
     for item in overrides:
@@ -150,12 +154,13 @@ def with_overrides(data, overrides, path):
             raise ScenarioError(path, item, "--set needs key=value")
         key, text = item.split("=", 1)
         apply_override(data, key.strip(), text.strip(), path)
-    validate(data, path)
+    validate(data, path, check_coefficients)
     return data
 
 
-def validate(data, path):
+def validate(data, path, check_coefficients=True):
     _check_table(data, SCHEMA, path, "")
+    _check_coefficients(data, path, check_coefficients)
     seats = data["seat"]
     names = sorted(seats, key=lambda s: int(s) if s.isdigit() else -1)
     if names != [str(i) for i in range(1, len(names) + 1)]:
@@ -184,6 +189,23 @@ def validate(data, path):
     if tau <= 0.0 or tau >= period:
         raise ScenarioError(path, "technique.cadence",
                             f"drive time {tau:.3f} s must lie between 0 and the stroke period {period:.3f} s")
+
+
+def _check_coefficients(data, path, check=True):
+    """hydrodynamics.coefficients: the hull data file (``rowsim hull``), a path
+    relative to the boat file. Resolved to an absolute path here, and refused
+    when it was computed for other hull parameters than this scenario's."""
+    hd = data["hydrodynamics"]
+    if "coefficients" not in hd:
+        return
+    import os
+    from . import hull_bem
+    file = hd["coefficients"]
+    if not os.path.isabs(file):
+        file = os.path.join(os.path.dirname(os.path.abspath(str(path))), file)
+    hd["coefficients"] = os.path.normpath(file)
+    if check:
+        hull_bem.check(hull_bem.read(file, path), data, file, path)
 
 
 def _check_table(table, schema, path, prefix):

@@ -1,0 +1,284 @@
+"""Hull radiation and hydrostatic coefficients from the hull's geometry, with Capytaine.
+
+model.md section 5: the added-mass and radiation-damping matrices, the
+hydrostatic stiffness and the wetted areas depend only on the hull's shape
+(and the frequency), so they are computed offline, once per hull, by the
+boundary-element solver Capytaine (linear potential flow, zero forward speed,
+infinite depth), and written to a data file beside the boat file
+(``rowsim hull``). Simulations only read that file; one whose hull parameters
+no longer match its boat file is refused (``check``), never silently used.
+
+Conventions: boat frame axes (X to the bow, Y to port, Z up), moments about
+the hull's centre of gravity G, dofs in the order surge, sway, heave, roll,
+pitch, yaw (rotations about the boat axes through G); the solver's frame has
+the free surface at z = 0 and G at z = -centre_z above it (the design
+waterline passes through the section centres, orchestrator/boat.py). The
+force of the radiated waves is -A(omega) alpha'' - B(omega) alpha', alpha the
+secondary motions. docs/hull-hydrodynamics.md describes the method and the
+mesh convergence.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+
+import numpy as np
+
+from components import hull_mesh
+from .scenario import ScenarioError
+
+FORMAT = "rowsim-hull-coefficients/1"
+DOFS = ["surge", "sway", "heave", "roll", "pitch", "yaw"]
+CAPYTAINE_DOFS = ["Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw"]
+# the hull geometry and water keys the coefficients depend on
+RECORD_KEYS = ("hull.length", "hull.design_displacement", "hull.fullness", "hull.centre_z",
+               "hull.midship_x", "hull.freeboard", "water.density", "water.gravity")
+# cadences (strokes/min) tabulated: the studies' 25-45 /min with a margin
+CADENCES = tuple(float(c) for c in range(20, 50, 2))
+HEAVES = (-0.02, -0.01, 0.0, 0.01, 0.02)          # m, G up
+PITCHES = (-1.0, -0.5, 0.0, 0.5, 1.0)             # deg, bow down
+RTOL = 1e-9                                       # matching tolerance of recorded parameters
+
+
+def hull_record(sc):
+    """The hull parameters the coefficients depend on, as {dotted key: value}."""
+    out = {}
+    for k in RECORD_KEYS:
+        table, key = k.split(".")
+        out[k] = float(sc[table][key])
+    return out
+
+
+def record_hash(record):
+    text = json.dumps({k: record[k] for k in sorted(record)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def default_path(boat_file):
+    stem = os.path.splitext(os.path.basename(boat_file))[0]
+    return os.path.join(os.path.dirname(os.path.abspath(boat_file)), stem + ".hydro.json")
+
+
+def geometry(sc):
+    """Parametric-shape parameters of the mesh: (L, a0, p, x_m, freeboard, z_c)."""
+    h, w = sc["hull"], sc["water"]
+    a0 = hull_mesh.design_section_radius(h["length"], h["fullness"],
+                                         h["design_displacement"] / w["density"])
+    return h["length"], a0, h["fullness"], h["midship_x"], h["freeboard"], h["centre_z"]
+
+
+def solve_radiation(mesh, rotation_center, omegas, rho, g, symmetric=False):
+    """Added mass and damping (n_omega, 6, 6), [influenced, radiating], from Capytaine."""
+    import capytaine as cpt
+    body = cpt.FloatingBody(mesh=mesh, dofs=cpt.rigid_body_dofs(rotation_center=rotation_center))
+    solver = cpt.BEMSolver()
+    A = np.zeros((len(omegas), 6, 6))
+    B = np.zeros((len(omegas), 6, 6))
+    for n, w in enumerate(omegas):
+        for j, dof in enumerate(CAPYTAINE_DOFS):
+            r = solver.solve(cpt.RadiationProblem(body=body, radiating_dof=dof, omega=float(w),
+                                                  rho=rho, g=g), keep_details=False)
+            for i, inf in enumerate(CAPYTAINE_DOFS):
+                A[n, i, j] = r.added_mass[inf]
+                B[n, i, j] = r.radiation_damping[inf]
+    return A, B
+
+
+def symmetric_immersed_mesh(full, centre_z, midship_x):
+    """The immersed mesh as Capytaine reflection-symmetric mesh (port/starboard, and
+    fore/aft when the mid-length is at G), which the solver exploits."""
+    import capytaine as cpt
+    im = hull_mesh.immersed_mesh(full, centre_z)
+    half = im.clipped(origin=(0.0, 0.0, 0.0), normal=(0.0, -1.0, 0.0))
+    if midship_x == 0.0:
+        quarter = half.clipped(origin=(0.0, 0.0, 0.0), normal=(-1.0, 0.0, 0.0))
+        half = cpt.ReflectionSymmetricMesh(half=quarter, plane="yOz")
+    return cpt.ReflectionSymmetricMesh(half=half, plane="xOz")
+
+
+def hydrostatics(mesh_immersed, G, rho, g):
+    """Capytaine's 6 x 6 hydrostatic stiffness of the buoyancy about G (boat axes).
+
+    With the rotation centre at the centre of mass, Capytaine's gravity terms
+    m g (z_G - z_c) vanish, leaving the buoyancy's own restoring matrix about G,
+    which is what the hydrodynamics unit's hydrostatics linearise to.
+    """
+    import capytaine as cpt
+    body = cpt.FloatingBody(mesh=mesh_immersed, dofs=cpt.rigid_body_dofs(rotation_center=G),
+                            center_of_mass=G, mass=rho * mesh_immersed.volume)
+    K = body.compute_hydrostatic_stiffness(rho=rho, g=g)
+    return K.sel(influenced_dof=CAPYTAINE_DOFS, radiating_dof=CAPYTAINE_DOFS).values.astype(float)
+
+
+def compute(sc, panels_length=hull_mesh.PANELS_LENGTH, panels_girth=hull_mesh.PANELS_GIRTH,
+            panels_side=hull_mesh.PANELS_SIDE, cadences=CADENCES, boat_file=None, report=None):
+    """Everything the data file holds, as a JSON-ready dict."""
+    import capytaine as cpt
+    cpt.set_logging("WARNING")
+    t0 = time.perf_counter()
+    rho, g = sc["water"]["density"], sc["water"]["gravity"]
+    L, a0, p, xm, fb, zc = geometry(sc)
+    full = hull_mesh.hull_mesh(L, a0, p, xm, fb, zc, panels_length, panels_girth, panels_side)
+    im = hull_mesh.immersed_mesh(full, zc)
+    G = (0.0, 0.0, -zc)
+    stroke_cadence = float(sc["technique"]["cadence"])
+    cadences = sorted(set(float(c) for c in cadences) | {stroke_cadence})
+    omegas = [2.0 * np.pi * c / 60.0 for c in cadences]
+    A, B = [], []
+    mesh_bem = symmetric_immersed_mesh(full, zc, xm)
+    for n, w in enumerate(omegas):
+        a, b = solve_radiation(mesh_bem, G, [w], rho, g)
+        A.append(a[0])
+        B.append(b[0])
+        if report:
+            report(f"cadence {cadences[n]:.0f}/min, omega {w:.4f} rad/s: A33 {a[0][2, 2]:.2f} kg, "
+                   f"B33 {b[0][2, 2]:.2f} kg/s")
+    A, B = np.array(A), np.array(B)
+    asym = max(float(np.abs(M - np.swapaxes(M, -1, -2)).max() / np.abs(M).max()) for M in (A, B))
+    K = hydrostatics(im, G, rho, g)
+    areas = hull_mesh.wetted_areas(im)
+    variation = {"heave": [], "pitch": []}
+    for dz in HEAVES:
+        variation["heave"].append({"heave": dz, **hull_mesh.wetted_areas(
+            hull_mesh.immersed_mesh(full, zc, heave=dz))})
+    for th in PITCHES:
+        variation["pitch"].append({"pitch_deg": th, **hull_mesh.wetted_areas(
+            hull_mesh.immersed_mesh(full, zc, pitch=np.radians(th)))})
+    derivs = {}
+    for name, rows, key, scale in (("heave", variation["heave"], "heave", 1.0),
+                                   ("pitch", variation["pitch"], "pitch_deg", 180.0 / np.pi)):
+        lo, hi = rows[1], rows[3]
+        step = (hi[key] - lo[key]) / scale
+        for q in ("wetted_area", "frontal_area", "waterplane_area", "volume"):
+            derivs[f"d_{q}_d_{name}"] = (hi[q] - lo[q]) / step
+    record = hull_record(sc)
+    stroke_index = cadences.index(stroke_cadence)
+    return {
+        "format": FORMAT,
+        "description": "Radiation added mass and damping, hydrostatic stiffness and wetted areas "
+                       "of the parametric hull, computed by `python -m orchestrator.cli hull`",
+        "boat_file": os.path.basename(boat_file) if boat_file else None,
+        "hull_parameters": record,
+        "hull_parameters_sha256": record_hash(record),
+        "shape": {"length": L, "section_radius": a0, "fullness": p, "midship_x": xm,
+                  "freeboard": fb, "centre_z": zc,
+                  "law": "a(x) = a0 (1 - (2 (x - x_m) / L)^2)^p, semicircles centred on the waterline"},
+        "solver": {"name": "capytaine", "version": cpt.__version__,
+                   "green_function": "Delhommeau (infinite depth)", "method": "indirect",
+                   "forward_speed": 0.0, "symmetries": "xOz" + (" and yOz" if xm == 0.0 else "")},
+        "mesh": {"panels_length": panels_length, "panels_girth": panels_girth,
+                 "panels_side": panels_side, "immersed_panels": int(im.nb_faces),
+                 "full_panels": int(full.nb_faces)},
+        "reference_point": {"frame": "boat axes, origin at the hull's centre of gravity G",
+                            "G_above_waterline": -zc},
+        "dofs": DOFS,
+        "units": {"added_mass": "kg, kg m, kg m^2", "radiation_damping": "kg/s, kg m/s, kg m^2/s",
+                  "hydrostatic_stiffness": "N/m, N, N m/rad", "areas": "m^2", "volume": "m^3"},
+        "cadences": cadences,
+        "frequencies": omegas,
+        "stroke_cadence": stroke_cadence,
+        "stroke_index": stroke_index,
+        "added_mass": (0.5 * (A + np.swapaxes(A, -1, -2))).tolist(),
+        "radiation_damping": (0.5 * (B + np.swapaxes(B, -1, -2))).tolist(),
+        "max_relative_asymmetry": asym,
+        "hydrostatic_stiffness": K.tolist(),
+        "displaced_volume": areas["volume"],
+        "design_volume": sc["hull"]["design_displacement"] / rho,
+        "wetted_area": areas["wetted_area"],
+        "frontal_area": areas["frontal_area"],
+        "waterplane_area": areas["waterplane_area"],
+        "area_variation": variation,
+        "area_derivatives": derivs,
+        "wall_time": time.perf_counter() - t0,
+    }
+
+
+def summary_json(data):
+    """The ``--json`` object: matrices at the stroke frequency, SI units."""
+    k = data["stroke_index"]
+    return {"boat_file": data["boat_file"],
+            "added_mass": data["added_mass"][k], "radiation_damping": data["radiation_damping"][k],
+            "hydrostatic_stiffness": data["hydrostatic_stiffness"],
+            "displaced_volume": data["displaced_volume"], "wetted_area": data["wetted_area"],
+            "frontal_area": data["frontal_area"], "waterplane_area": data["waterplane_area"],
+            "area_derivatives": data["area_derivatives"],
+            "frequency": data["frequencies"][k], "cadence": data["cadences"][k],
+            "solver": data["solver"], "mesh": data["mesh"]}
+
+
+def write(data, path):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=1)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def boat_file_of(data, path):
+    """The boat file a data file was generated from (it lies beside it)."""
+    name = data.get("boat_file") if isinstance(data, dict) else None
+    return os.path.join(os.path.dirname(path), name) if name else path
+
+
+def regenerate_hint(boat_file):
+    return f"regenerate it with `python -m orchestrator.cli hull {boat_file}`"
+
+
+_CACHE = {}
+
+
+def read(path, boat_file, key="hydrodynamics.coefficients"):
+    """Load a data file; unreadable or foreign files raise ScenarioError.
+
+    Parsed files are cached by (path, modification time, size): scenario
+    validation and the build both read it, many times in a study.
+    """
+    try:
+        st = os.stat(path)
+        tag = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+        if tag in _CACHE:
+            return _CACHE[tag]
+        with open(path) as fh:
+            data = json.load(fh)
+    except FileNotFoundError:
+        raise ScenarioError(boat_file, key, f"no coefficient file {path}; "
+                            + regenerate_hint(boat_file)) from None
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(boat_file, key, f"cannot read coefficient file {path} ({exc}); "
+                            + regenerate_hint(boat_file)) from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ScenarioError(boat_file, key, f"{path} is not a {FORMAT} file; "
+                            + regenerate_hint(boat_file))
+    if len(_CACHE) > 16:
+        _CACHE.clear()
+    _CACHE[tag] = data
+    return data
+
+
+def check(data, sc, path, boat_file, key="hydrodynamics.coefficients"):
+    """Refuse a data file computed for other hull parameters than the scenario's."""
+    want = hull_record(sc)
+    have = data.get("hull_parameters", {})
+    diff = []
+    for k, v in want.items():
+        h = have.get(k)
+        if not isinstance(h, (int, float)) or not np.isclose(h, v, rtol=RTOL, atol=0.0):
+            diff.append(f"{k} {h} in the file, {v} in the scenario")
+    if not diff and data.get("hull_parameters_sha256") != record_hash(
+            {k: float(have[k]) for k in RECORD_KEYS}):
+        diff.append("its hull_parameters_sha256 does not match its hull_parameters")
+    if diff:
+        raise ScenarioError(boat_file, key,
+                            f"{os.path.basename(path)} was computed for other hull parameters ("
+                            + "; ".join(diff) + "); " + regenerate_hint(boat_file)
+                            + " or remove hydrodynamics.coefficients to use the strip estimates")
+    return data
+
+
+def arrays(data):
+    """(frequencies (n,), added mass (n, 6, 6), damping (n, 6, 6)) of a data file."""
+    return (np.asarray(data["frequencies"], dtype=float),
+            np.asarray(data["added_mass"], dtype=float),
+            np.asarray(data["radiation_damping"], dtype=float))
