@@ -46,10 +46,16 @@ cadences 20-48 /min and interpolated linearly in frequency to 2 pi / T
 (elementwise, so arrays of cadences work); the strip estimates above are then
 not used. docs/hull-hydrodynamics.md.
 
-The damping acts on the secondary motions only (model.md section 5): the
-surge velocity enters it relative to the reference speed (the race speed of
-the boat file), as zero-speed radiation theory has no steady part. The strip
-damping has no surge terms, so there this changes nothing.
+The damping acts on the secondary motions only (model.md section 5), but the
+unit sees the whole surge velocity, whose mean (the boat's speed) is not a
+secondary motion and is not known while the run goes on; applying the
+zero-speed surge damping and its surge-pitch coupling to it would push a
+boat at rest (and double the wave resistance, which the resistance law
+carries). So the surge row and column of the boundary-element damping are
+dropped, as the strip damping has none; they are small (LW1x at 30 /min:
+B11 0.65 kg/s, B15 27 kg m/s) and zero-speed theory does not hold for them
+at race speed (docs/hull-hydrodynamics.md). The surge added mass and its
+couplings stay: they act on accelerations, whose mean is zero.
 
 Fin (skeg): not in the paper, which has no force resisting a steady yaw rate
 or drift; added so that a sweep boat keeps its course (docs/model-choices.md).
@@ -95,7 +101,6 @@ class Hydrodynamics:
                  sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0),
                  coefficients=None):
         self.shape = shape
-        self.reference_speed = reference_speed
         self.rho, self.g, self.nu = rho, g, nu
         self.friction_coefficient = ittc57_friction(reference_speed * shape.length / nu)
         self.C_v = (1.0 + form_factor) * self.friction_coefficient
@@ -114,6 +119,9 @@ class Hydrodynamics:
             self.radiation_source = "boundary-element"
             self.added_mass = interpolate_matrices(freqs, A, frequency)
             self.damping = interpolate_matrices(freqs, B, frequency)
+            self.surge_damping_dropped = self.damping[..., 0, :].copy()
+            self.damping[..., 0, :] = 0.0
+            self.damping[..., :, 0] = 0.0
             return
         self.radiation_source = "strip"
         self.added_mass = self._strip_matrix(
@@ -178,7 +186,6 @@ class Hydrodynamics:
         hs = self.hydrostatics(position, rotation)
         R_drag = self.resistance(velocity_boat[..., 0], hs)
         nu6 = np.concatenate([velocity_boat, angular_velocity_boat], axis=-1)
-        nu6[..., 0] -= self.reference_speed          # secondary surge velocity
         damp = -matvec6(self.damping, nu6)
         u, v, w = velocity_boat[..., 0], velocity_boat[..., 1], velocity_boat[..., 2]
         p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]

@@ -106,6 +106,9 @@ def hydrostatics(mesh_immersed, G, rho, g):
     which is what the hydrodynamics unit's hydrostatics linearise to.
     """
     import capytaine as cpt
+    # two-point Gauss-Legendre panel quadrature: the waterplane moments of
+    # inertia are then exact on flat panels (one point per panel is not)
+    mesh_immersed = mesh_immersed.with_quadrature("Gauss-Legendre 2")
     body = cpt.FloatingBody(mesh=mesh_immersed, dofs=cpt.rigid_body_dofs(rotation_center=G),
                             center_of_mass=G, mass=rho * mesh_immersed.volume)
     K = body.compute_hydrostatic_stiffness(rho=rho, g=g)

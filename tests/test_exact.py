@@ -104,18 +104,27 @@ def energy(boat, system, y):
     return 0.5 * v @ A @ v + M * g * (y[2] + S[2] / M) + U_b
 
 
-@pytest.mark.parametrize("added_mass", [False, True])
+@pytest.mark.parametrize("added_mass", [False, "strip", "boundary-element"])
 def test_no_energy_from_nowhere(added_mass):
     """Drag, radiation damping and fin off, rowers still: a heave-and-pitch
     oscillation keeps its energy. Without added mass exactly (to the solver's
     tolerance); with it, the linear radiation model's added-mass matrix turns
     with the hull (no Munk terms), so energy wobbles by a small, bounded
-    amount but does not grow."""
+    amount but does not grow. The wobble scales with the added mass: the
+    boundary-element matrices (heave 1.6 times the strip value, a surge-pitch
+    coupling) give about 1.4e-3 of the oscillation energy over these 4 s
+    (and up to about 1 % and back over 16 s), the strip ones about 2e-4."""
     over = {"hydrodynamics.drag_scale": 1e-300}
     if not added_mass:
         over.update({"hydrodynamics.heave_added_mass_coefficient": 0.0,
                      "hydrodynamics.sway_added_mass_coefficient": 0.0})
     b = fresh(LW1X, **over)
+    if added_mass != "boundary-element":
+        from orchestrator import boat as boat_mod
+        sc = b.scenario
+        del sc["hydrodynamics"]["coefficients"]
+        b = boat_mod.build(sc)
+    assert b.hydrodynamics.radiation_source == (added_mass or "strip")
     if not added_mass:
         b.hydrodynamics.added_mass[:] = 0.0
     system = reference.CoupledSystem(b, oar_forces=False, buoyancy_only=True, rowers_still=0.0)
@@ -127,8 +136,9 @@ def test_no_energy_from_nowhere(added_mass):
     E_osc = 0.5 * 10_000 * 0.02 ** 2                     # J, order of the oscillation's energy
     assert np.ptp(Y[:, 2]) > 0.02                        # it really oscillates
     if added_mass:
-        assert np.abs(E - E[0]).max() < 1e-3 * E_osc
-        assert abs(np.mean(E[-10:]) - np.mean(E[:10])) < 1e-3 * E_osc
+        tol = 1e-3 if added_mass == "strip" else 3e-3
+        assert np.abs(E - E[0]).max() < tol * E_osc
+        assert abs(np.mean(E[-10:]) - np.mean(E[:10])) < tol * E_osc
     else:
         assert np.abs(E - E[0]).max() < 1e-6 * E_osc
 

@@ -28,9 +28,19 @@ def test_design_displacement_floats_at_the_section_centres(lw1x):
     assert hs["volume"] * hd.rho == pytest.approx(74.0, rel=1e-12)
 
 
+def strip_boat(b):
+    """The same boat with the strip radiation estimates (no coefficient file)."""
+    import copy
+    from orchestrator import boat
+    sc = copy.deepcopy(b.scenario)
+    del sc["hydrodynamics"]["coefficients"]
+    return boat.build(sc)
+
+
 def test_radiation_matrices(lw1x, m4):
-    for b in (lw1x, m4):
+    for b in (strip_boat(lw1x), strip_boat(m4)):
         hd = b.hydrodynamics
+        assert hd.radiation_source == "strip"
         for M in (hd.added_mass, hd.damping):
             assert np.allclose(M, M.T)
             assert np.linalg.eigvalsh(M).min() >= -1e-9 * np.abs(M).max()
