@@ -59,7 +59,7 @@ def _parser():
     h.add_argument("--panels-girth", type=int, default=hull_mesh.PANELS_GIRTH,
                    help=f"panels round the immersed section, even (default {hull_mesh.PANELS_GIRTH})")
     h.add_argument("--cadences", help="comma-separated cadences (strokes/min) to tabulate "
-                                      "(default 20,22,...,48)")
+                                      "(default 20,21,...,48)")
     h.add_argument("--out", help="data file to write (default: the boat file's "
                                  "hydrodynamics.coefficients, else STEM.hydro.json beside it)")
     h.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

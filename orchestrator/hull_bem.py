@@ -35,8 +35,10 @@ CAPYTAINE_DOFS = ["Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw"]
 # the hull geometry and water keys the coefficients depend on
 RECORD_KEYS = ("hull.length", "hull.design_displacement", "hull.fullness", "hull.centre_z",
                "hull.midship_x", "hull.freeboard", "water.density", "water.gravity")
-# cadences (strokes/min) tabulated: the studies' 25-45 /min with a margin
-CADENCES = tuple(float(c) for c in range(20, 50, 2))
+# cadences (strokes/min) tabulated: the studies' 25-45 /min with a margin, every 1 /min
+# (linear interpolation half-way between them: added mass within 0.15 %, damping within 2 %
+# of a direct solve, docs/hull-hydrodynamics.md)
+CADENCES = tuple(float(c) for c in range(20, 49))
 HEAVES = (-0.02, -0.01, 0.0, 0.01, 0.02)          # m, G up
 PITCHES = (-1.0, -0.5, 0.0, 0.5, 1.0)             # deg, bow down
 RTOL = 1e-9                                       # matching tolerance of recorded parameters
@@ -285,3 +287,45 @@ def arrays(data):
     return (np.asarray(data["frequencies"], dtype=float),
             np.asarray(data["added_mass"], dtype=float),
             np.asarray(data["radiation_damping"], dtype=float))
+
+
+def convergence(sc, meshes=((40, 16), (80, 32), (80, 64), (160, 64)), cadence=None):
+    """Key coefficients at one cadence (default: the scenario's) on several meshes.
+
+    Returns [(panels_length, panels_girth, immersed panels, {name: value})];
+    docs/hull-hydrodynamics.md shows the table, made by
+    ``python -m orchestrator.hull_bem studies/lw1x_race.toml``.
+    """
+    import capytaine as cpt
+    cpt.set_logging("WARNING")
+    rho, g = sc["water"]["density"], sc["water"]["gravity"]
+    L, a0, p, xm, fb, zc = geometry(sc)
+    w = 2.0 * np.pi * (cadence or sc["technique"]["cadence"]) / 60.0
+    rows = []
+    for nl, ng in meshes:
+        full = hull_mesh.hull_mesh(L, a0, p, xm, fb, zc, nl, ng, 0)
+        A, B = solve_radiation(symmetric_immersed_mesh(full, zc, xm), (0.0, 0.0, -zc), [w], rho, g)
+        A, B = A[0], B[0]
+        im = hull_mesh.immersed_mesh(full, zc)
+        K = hydrostatics(im, (0.0, 0.0, -zc), rho, g)
+        vals = {"A11": A[0, 0], "A22": A[1, 1], "A33": A[2, 2], "A44": A[3, 3], "A55": A[4, 4],
+                "A66": A[5, 5], "A15": A[0, 4], "A24": A[1, 3],
+                "B22": B[1, 1], "B33": B[2, 2], "B44": B[3, 3], "B55": B[4, 4], "B66": B[5, 5],
+                "K33": K[2, 2], "K44": K[3, 3], "K55": K[4, 4],
+                "V": im.volume, "S": hull_mesh.wetted_areas(im)["wetted_area"]}
+        rows.append((nl, ng, int(im.nb_faces), {k: float(v) for k, v in vals.items()}))
+    return rows
+
+
+if __name__ == "__main__":
+    import sys
+    from .scenario import load
+    sc = load(sys.argv[1], check_coefficients=False)
+    rows = convergence(sc)
+    names = list(rows[0][3])
+    ref = rows[-1][3]
+    print("| quantity | " + " | ".join(f"{nl} x {ng} ({n})" for nl, ng, n, _ in rows) + " |")
+    print("| --- |" + " --- |" * len(rows))
+    for k in names:
+        cells = [f"{r[3][k]:.5g} ({100 * (r[3][k] / ref[k] - 1):+.2f} %)" for r in rows[:-1]]
+        print(f"| {k} | " + " | ".join(cells + [f"{ref[k]:.5g}"]) + " |")
