@@ -12,7 +12,7 @@ import pytest
 
 from conftest import LW1X, M4, fresh
 
-cpt = pytest.importorskip("capytaine")
+import capytaine as cpt                                  # noqa: E402  (a dependency: a missing install fails)
 
 from components import hull_mesh                       # noqa: E402
 from components.hydrodynamics import Hydrodynamics, interpolate_matrices  # noqa: E402
