@@ -115,8 +115,27 @@ def build_oars(sc) -> Oars:
                 balance=(c["balance_stiffness"], c["balance_damping"]))
 
 
-def build_hydrodynamics(sc) -> Hydrodynamics:
+def load_coefficients(path):
+    """(frequencies (n,), added mass (n, 6, 6), damping (n, 6, 6)) from a hull data file.
+
+    The file is written by ``rowsim hull`` (orchestrator/hull_bem.py), which
+    also checks it against the boat file before a simulation uses it.
+    """
+    import json
+    with open(path) as fh:
+        data = json.load(fh)
+    return (np.asarray(data["frequencies"], dtype=float),
+            np.asarray(data["added_mass"], dtype=float),
+            np.asarray(data["radiation_damping"], dtype=float))
+
+
+def build_hydrodynamics(sc, coefficients=None) -> Hydrodynamics:
+    """The hydrodynamics unit; boundary-element coefficients from ``coefficients``
+    or, failing that, from the file hydrodynamics.coefficients names (the FMU's
+    path); strip estimates without either."""
     hd, w, fin = sc["hydrodynamics"], sc["water"], sc["hull"]["fin"]
+    if coefficients is None and hd.get("coefficients"):
+        coefficients = load_coefficients(hd["coefficients"])
     period = stroke.stroke_period(sc["technique"]["cadence"])    # array over samples or scalar
     return Hydrodynamics(
         hull_shape(sc), w["density"], w["gravity"], w["kinematic_viscosity"],
@@ -125,7 +144,8 @@ def build_hydrodynamics(sc) -> Hydrodynamics:
         hd["sway_added_mass_coefficient"], hd["sway_damping_coefficient"],
         frequency=2.0 * np.pi / period,
         fin=(fin["area"], fin["span"], fin["x"], fin["z"]),
-        steering=(fin["steering_stiffness"], fin["steering_damping"]))
+        steering=(fin["steering_stiffness"], fin["steering_damping"]),
+        coefficients=coefficients)
 
 
 def build_hull(sc) -> Hull:

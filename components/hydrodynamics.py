@@ -39,6 +39,24 @@ T_s = [1, -[c_s]x], symmetric and positive semi-definite by construction.
 They enter as -M_s alpha_ddot - S_s alpha_dot, in the boat frame, order
 surge, sway, heave, roll, pitch, yaw.
 
+Radiation from the boundary-element solver (issue 3): when the boat file names
+a coefficient file (hydrodynamics.coefficients, written by ``rowsim hull``),
+the added-mass and damping matrices are Capytaine's, tabulated over
+cadences 20-48 /min and interpolated linearly in frequency to 2 pi / T
+(elementwise, so arrays of cadences work); the strip estimates above are then
+not used. docs/hull-hydrodynamics.md.
+
+The damping acts on the secondary motions only (model.md section 5), but the
+unit sees the whole surge velocity, whose mean (the boat's speed) is not a
+secondary motion and is not known while the run goes on; applying the
+zero-speed surge damping and its surge-pitch coupling to it would push a
+boat at rest (and double the wave resistance, which the resistance law
+carries). So the surge row and column of the boundary-element damping are
+dropped, as the strip damping has none; they are small (LW1x at 30 /min:
+B11 0.65 kg/s, B15 27 kg m/s) and zero-speed theory does not hold for them
+at race speed (docs/hull-hydrodynamics.md). The surge added mass and its
+couplings stay: they act on accelerations, whose mean is zero.
+
 Fin (skeg): not in the paper, which has no force resisting a steady yaw rate
 or drift; added so that a sweep boat keeps its course (docs/model-choices.md).
 A low-aspect-ratio lifting surface of area A_f at (x_f, 0, z_f):
@@ -95,7 +113,7 @@ class Hydrodynamics:
                  shape_drag_coefficient, wave_drag_coefficient, drag_scale,
                  heave_added_mass_coefficient, sway_added_mass_coefficient,
                  sway_damping_coefficient, frequency, fin=(0.0, 1.0, 0.0, 0.0),
-                 steering=(0.0, 0.0)):
+                 steering=(0.0, 0.0), coefficients=None):
         self.steering = steering
         self.shape = shape
         self.rho, self.g, self.nu = rho, g, nu
@@ -112,6 +130,16 @@ class Hydrodynamics:
         self.x_s, self.dx = shape.station_x()
         self.a_s = shape.station_radius(self.x_s)
         self.centres = np.stack([self.x_s, 0.0 * self.x_s, shape.centre_z + 0.0 * self.x_s], -1)
+        if coefficients is not None:
+            freqs, A, B = coefficients
+            self.radiation_source = "boundary-element"
+            self.added_mass = interpolate_matrices(freqs, A, frequency)
+            self.damping = interpolate_matrices(freqs, B, frequency)
+            self.surge_damping_dropped = self.damping[..., 0, :].copy()
+            self.damping[..., 0, :] = 0.0
+            self.damping[..., :, 0] = 0.0
+            return
+        self.radiation_source = "strip"
         self.added_mass = self._strip_matrix(
             surge=lamb_surge_coefficient(shape.length, 2.0 * shape.section_radius)
             * rho * 0.5 * np.pi * self.a_s ** 2,
@@ -229,6 +257,10 @@ class Hydrodynamics:
         lateral = v + r * self.fin_x - p * self.fin_z
         g = np.array([-k * np.sign(u) * lateral, -k * abs(u), 0.0, k * abs(u) * self.fin_z,
                       0.0, -k * abs(u) * self.fin_x])
+        # slender-body hull lift -c_h |u| v at G, and the rudder's yaw-rate term
+        J[1, 0] += -self.hull_lift_coefficient * np.sign(u) * v
+        J[1, 1] += -self.hull_lift_coefficient * abs(u)
+        g[5] += -self.steering[1] / self.fin_x
         J[1] += g
         J[3] += -self.fin_z * g
         J[5] += self.fin_x * g
@@ -343,6 +375,10 @@ class Hydrodynamics:
         lateral = v + r * self.fin_x - p * self.fin_z
         g = np.array([-k * np.sign(u) * lateral, -k * abs(u), 0.0, k * abs(u) * self.fin_z,
                       0.0, -k * abs(u) * self.fin_x])
+        # slender-body hull lift -c_h |u| v at G, and the rudder's yaw-rate term
+        J[1, 0] += -self.hull_lift_coefficient * np.sign(u) * v
+        J[1, 1] += -self.hull_lift_coefficient * abs(u)
+        g[5] += -self.steering[1] / self.fin_x
         J[1] += g
         J[3] += -self.fin_z * g
         J[5] += self.fin_x * g
@@ -375,6 +411,22 @@ def _rotate6(M, rotation):
     Rb[..., :3, :3] = rotation
     Rb[..., 3:, 3:] = rotation
     return Rb @ M @ np.swapaxes(Rb, -1, -2)
+
+
+def interpolate_matrices(frequencies, matrices, frequency):
+    """Matrices (n, 6, 6) tabulated at increasing ``frequencies`` (n,), linearly
+    interpolated to ``frequency`` (scalar or array): shape frequency.shape + (6, 6).
+    Outside the tabulated range raises ValueError (no extrapolation)."""
+    f = np.asarray(frequencies, dtype=float)
+    w = np.asarray(frequency, dtype=float)
+    lo, hi = f[0], f[-1]
+    if np.any(w < lo * (1 - 1e-12)) or np.any(w > hi * (1 + 1e-12)):
+        raise ValueError(f"stroke frequency {np.min(w):.4f}..{np.max(w):.4f} rad/s outside the "
+                         f"tabulated {lo:.4f}..{hi:.4f} rad/s (cadence "
+                         f"{lo * 30 / np.pi:.0f}..{hi * 30 / np.pi:.0f} /min)")
+    i = np.clip(np.searchsorted(f, w, side="right") - 1, 0, f.size - 2)
+    t = np.clip((w - f[i]) / (f[i + 1] - f[i]), 0.0, 1.0)[..., None, None]
+    return np.array((1.0 - t) * matrices[i] + t * matrices[i + 1])
 
 
 def matvec6(M, v):

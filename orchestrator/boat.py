@@ -5,7 +5,10 @@ adapters (components/fmi/), so both engines build identical units.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+
+import numpy as np
 
 from components import build as _build
 from components.build import hull_shape, section_radius_for, seat_values  # noqa: F401 (re-exported)
@@ -30,4 +33,29 @@ class Boat:
 def build(sc) -> Boat:
     period, tau = _build.period_and_drive_time(sc)
     return Boat(sc, _build.build_hull(sc), _build.build_rowers(sc), _build.build_oars(sc),
-                _build.build_hydrodynamics(sc), period, tau)
+                _build.build_hydrodynamics(sc, hull_coefficients(sc, period)), period, tau)
+
+
+def hull_coefficients(sc, period):
+    """The boundary-element coefficients named by hydrodynamics.coefficients, checked.
+
+    The file's path was resolved, and its hull parameters checked against
+    the scenario, by scenario.validate; a stroke frequency outside its table
+    is refused here. None without the key (strip estimates).
+    """
+    hd, t = sc["hydrodynamics"], sc["technique"]
+    if "coefficients" not in hd:
+        return None
+    from . import hull_bem
+    from .scenario import ScenarioError
+    file = hd["coefficients"]
+    data = hull_bem.read(file, file)
+    boat_file = hull_bem.boat_file_of(data, file)
+    coefficients = hull_bem.arrays(hull_bem.check(data, sc, file, boat_file))
+    w = 2.0 * np.pi / np.asarray(period, dtype=float)
+    if not (coefficients[0][0] <= w.min() and w.max() <= coefficients[0][-1]):
+        raise ScenarioError(boat_file, "technique.cadence",
+                            f"cadence {np.min(t['cadence']):g}..{np.max(t['cadence']):g} /min outside "
+                            f"the cadences tabulated in {os.path.basename(file)} "
+                            f"({min(data['cadences']):g}..{max(data['cadences']):g} /min)")
+    return coefficients

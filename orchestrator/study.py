@@ -328,9 +328,14 @@ def analyse(st, rows):
         raise StudyFailed(f"only {len(ok)} of {len(rows)} samples succeeded, too few for "
                           f"{terms} terms; first reasons: {'; '.join(reasons)}")
     expansions = {}
-    for out in st["outputs"]:
-        y = np.array([r[3] if out == "mean_surge_velocity" else r[4] for r in ok], dtype=float)
-        best, fits = pce.fit_best(x, y, dist, st["orders"], names)
+    Y = np.column_stack([[r[3] if out == "mean_surge_velocity" else r[4] for r in ok]
+                         for out in st["outputs"]]).astype(float)
+    # one design matrix and one factorisation serve every output and order
+    all_fits = pce.fit_degrees(x, Y, dist, st["orders"], names, list(st["outputs"]))
+    for j, out in enumerate(st["outputs"]):
+        y = Y[:, j]
+        fits = {p: f[j] for p, f in all_fits.items()}
+        best = min(fits.values(), key=lambda e: (e.loo_error, e.degree))
         sens = best.sensitivities(point)
         entry = {
             "unit": OUTPUT_UNITS[out],
@@ -350,13 +355,14 @@ def analyse(st, rows):
 
 
 def equivalences(st, sens):
-    """Newtons of peak force that make up for one unit of each other input.
+    """Newtons of peak force worth one unit of each other input.
 
-    For every input whose key is a peak force (fx_max), and every other input
-    k: -(dy/dx_k) / (dy/dF) in N per unit of k, i.e. how much more F_Xmax
-    keeps the output unchanged when x_k rises by one unit. For a crew with
-    several peak-force inputs (one per seat) the mean of their sensitivities
-    stands for 'the crew's F_Xmax'.
+    For every input k other than the peak forces (keys ending in fx_max):
+    (dy/dx_k) / (dy/dF) in N per unit of k, the change of F_Xmax with the
+    same effect on the output as x_k rising by one unit (positive: x_k helps
+    like more force; negative: it costs that much force). For a crew with
+    several peak-force inputs (one per seat), F is all of them together:
+    dy/dF is the mean of their sensitivities.
     """
     force = [i["name"] for i in st["inputs"] if i["key"].endswith("fx_max")]
     if not force:
@@ -368,7 +374,7 @@ def equivalences(st, sens):
     for i in st["inputs"]:
         if i["name"] in force:
             continue
-        out[i["name"]] = {"newtons_of_fx_max": -sens[i["name"]] / dF, "per": i["unit"]}
+        out[i["name"]] = {"newtons_of_fx_max": sens[i["name"]] / dF, "per": i["unit"]}
     return out
 
 

@@ -128,7 +128,7 @@ def write_report(folder, study, summary, expansions, samples_by_output, wall_tim
             lines.append(f"| {n} | {entry['sensitivities'][n]:.4g} | {entry['sensitivity_units'][n]} | "
                          f"{entry['sobol_first'][n]:.4f} | {entry['sobol_total'][n]:.4f} |")
         if entry["equivalences"]:
-            lines += ["", "Equivalences (newtons of F_Xmax that keep the output unchanged):", ""]
+            lines += ["", "Equivalences (newtons of F_Xmax with the same effect on this output):", ""]
             for n, q in entry["equivalences"].items():
                 lines.append(f"- one {q['per']} of {n}: {q['newtons_of_fx_max']:.2f} N")
         lines += [""] + [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figs if f]

@@ -1,6 +1,7 @@
 """The rowsim command line: bad input, divergence, outputs (issue 2 items 5 and 8)."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -17,8 +18,11 @@ def run_cli(capsys, *args):
 
 
 def write(tmp_path, text, name="boat.toml"):
+    """The edited boat file, with the hull coefficient file it names beside it."""
     p = tmp_path / name
     p.write_text(text)
+    hydro = os.path.join(os.path.dirname(LW1X), "lw1x_race.hydro.json")
+    shutil.copy(hydro, tmp_path / "lw1x_race.hydro.json")
     return str(p)
 
 

@@ -1,6 +1,7 @@
 """The study runner (issue 5): study files, batched engine, storage, resume, report."""
 import json
 import os
+import shutil
 import sqlite3
 
 import numpy as np
@@ -141,6 +142,7 @@ def test_failed_samples_are_recorded_and_exit_1(tmp_path, capsys):
     """Without crew balance, unequal seat masses capsize the four: every sample fails."""
     sc = tmp_path / "m4.toml"
     sc.write_text(open(M4).read().replace("balance_stiffness = 3000.0", "balance_stiffness = 0.0"))
+    shutil.copy(os.path.join(STUDIES, "m4_race.hydro.json"), tmp_path / "m4_race.hydro.json")
     text = (SMALL.format(scenario=str(sc), samples=8, chunk=4)
             .replace('"technique.fx_max"', '"seat.1.mass"').replace("mean = 1100.0", "mean = 85.0")
             .replace("std = 55.0", "std = 4.0").replace("orders = [1, 2]", "orders = [1]"))
