@@ -79,6 +79,9 @@ def _parser():
     st.add_argument("--json", action="store_true", help="print summary.json on stdout")
     st.add_argument("--workers", type=int, help="processes (default: one per core)")
     st.add_argument("--report-only", metavar="DIR", help="rebuild the report of a finished study")
+    st.add_argument("--backend", choices=["batch", "fmu"], default="batch",
+                    help="batch: the batched engine (default); fmu: every sample through the FMUs, "
+                         "one process per core")
     from components import hull_mesh
     h = sub.add_parser("hull", help="compute the hull's radiation and hydrostatic coefficients "
                                     "with Capytaine and write them beside the boat file")
@@ -106,7 +109,7 @@ def cmd_study(args):
     if not args.study:
         raise UsageError("study: give a study file or --report-only DIR")
     try:
-        summary, folder = study.run_study(args.study, args.out, args.workers)
+        summary, folder = study.run_study(args.study, args.out, args.workers, backend=args.backend)
     except KeyboardInterrupt:
         print("rowsim: interrupted; finished samples are saved, run the same command again to resume",
               file=sys.stderr)

@@ -221,6 +221,34 @@ def evaluate_chunk(scenario, keys, x, engine):
     return v, eta, failures
 
 
+def evaluate_chunk_fmu(scenario, keys, x, fmu_dir, step=None):
+    """Run each sample of a chunk through the four FMUs (rowsim's master, Jacobi).
+
+    For checking the batched engine and for studies in which another tool's
+    FMU replaces a unit. Returns (V_X, eta, failures) like evaluate_chunk.
+    """
+    import tempfile
+    from . import boat as boat_mod, cosim, reference
+    from .master import StepFailed
+    x = np.asarray(x, dtype=float)
+    n = x.shape[0]
+    valid, failures = _validate_samples(scenario, keys, x)
+    v, eta = np.full(n, np.nan), np.full(n, np.nan)
+    for i in np.flatnonzero(valid):
+        sc = scenario_mod.with_overrides(scenario, [f"{k}={float(x[i, j])!r}" for j, k in enumerate(keys)],
+                                         "sample")
+        with tempfile.TemporaryDirectory(prefix="rowsim-sample-") as tmp:
+            path = os.path.join(tmp, "system.ssp")
+            try:
+                cosim.export_ssp(boat_mod.build(sc), path, fmu_dir=fmu_dir,
+                                 step=step or cosim.DEFAULT_STEP)
+                r = cosim.simulate(path, "jacobi", step)
+                v[i], eta[i] = r["mean_surge_velocity"], r["energy_ratio"]
+            except (reference.SimulationDiverged, StepFailed) as exc:
+                failures[i] = str(exc)
+    return v, eta, failures
+
+
 def _validate_samples(scenario, keys, x):
     """Per-sample scenario validation (a sample may fall outside the physical range)."""
     failures = [None] * x.shape[0]
@@ -235,15 +263,29 @@ def _validate_samples(scenario, keys, x):
     return valid, failures
 
 
-def run_samples(st, store, workers=None, progress=None):
-    """Evaluate every sample not yet in the store, in chunks, streaming results in."""
+def run_samples(st, store, workers=None, progress=None, backend="batch"):
+    """Evaluate every sample not yet in the store, in chunks, streaming results in.
+
+    backend "batch": chunks through the batched engine; "fmu": each sample
+    through the FMUs (built once here, shared by the workers).
+    """
+    if backend == "fmu":
+        import tempfile
+        from . import fmu_build
+        with tempfile.TemporaryDirectory(prefix="rowsim-fmus-") as fmu_dir:
+            fmu_build.build_all(fmu_dir)
+            return _run_chunks(st, store, workers, progress, evaluate_chunk_fmu, (fmu_dir,), chunk=1)
+    return _run_chunks(st, store, workers, progress, evaluate_chunk, (st["engine"],))
+
+
+def _run_chunks(st, store, workers, progress, evaluate, extra, chunk=None):
     from .sampling import sample
     n = st["samples"]
     xi, x = sample(distributions(st), n, st["sampler"], st["seed"])
     keys = [i["key"] for i in st["inputs"]]
     todo = [i for i in range(n) if i not in store.done()]
     workers = workers or os.cpu_count() or 1
-    chunk = max(1, min(st["engine"]["chunk"], math.ceil(len(todo) / workers)))
+    chunk = chunk or max(1, min(st["engine"]["chunk"], math.ceil(len(todo) / workers)))
     chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
     finished = n - len(todo)
     if progress:
@@ -253,14 +295,14 @@ def run_samples(st, store, workers=None, progress=None):
     workers = min(workers, len(chunks))
     if workers == 1:
         for c in chunks:
-            v, eta, f = evaluate_chunk(st["scenario_data"], keys, x[c], st["engine"])
+            v, eta, f = evaluate(st["scenario_data"], keys, x[c], *extra)
             store.write(c, x[c], v, eta, f)
             finished += len(c)
             if progress:
                 progress(finished, n)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(evaluate_chunk, st["scenario_data"], keys, x[c], st["engine"]): c
+        pending = {pool.submit(evaluate, st["scenario_data"], keys, x[c], *extra): c
                    for c in chunks}
         try:
             while pending:
@@ -391,18 +433,23 @@ def _public(st):
     return {k: v for k, v in st.items() if k != "scenario_data"}
 
 
-def run_study(study_path, out=None, workers=None, progress=True):
-    """Load, run (resuming), fit and report. Returns (summary, folder)."""
+def run_study(study_path, out=None, workers=None, progress=True, backend="batch"):
+    """Load, run (resuming), fit and report. Returns (summary, folder).
+
+    backend: "batch" (the batched engine) or "fmu" (every sample through the
+    FMUs); a study folder holds the results of one backend only.
+    """
     start = time.perf_counter()
     st = load_study(study_path)
     folder = out or os.path.join("runs", os.path.splitext(os.path.basename(study_path))[0])
-    store = Store(folder, study_fingerprint(st), study_path)
+    store = Store(folder, study_fingerprint(st) + ("" if backend == "batch" else f":{backend}"),
+                  study_path)
     try:
         with store.db:
             store.db.execute("INSERT OR REPLACE INTO meta VALUES ('study', ?)", (json.dumps(_public(st)),))
         bar = ProgressBar() if progress else None
         t_sim = time.perf_counter()
-        run_samples(st, store, workers, bar)
+        run_samples(st, store, workers, bar, backend)
         rows = store.results()
     finally:
         store.close()

@@ -164,3 +164,26 @@ def test_paper_study_files_are_valid():
     assert [i["name"] for i in m4["inputs"]] == [f"fx_max_{i}" for i in range(1, 5)] + \
         [f"rower_mass_{i}" for i in range(1, 5)] + ["cadence"]
     assert m4["samples"] == 10000 and max(m4["orders"]) == 6
+
+
+def test_fmu_backend_agrees_with_the_batched_engine(tmp_path, capsys):
+    """Four samples through the FMUs and through the batched engine."""
+    sc = tmp_path / "lw1x.toml"
+    sc.write_text(open(LW1X).read().replace("averaging_strokes = 15", "averaging_strokes = 3")
+                  .replace("steady_tolerance = 1e-4", "steady_tolerance = 1e-3"))
+    shutil.copy(os.path.join(STUDIES, "lw1x_race.hydro.json"), tmp_path / "lw1x_race.hydro.json")
+    text = (SMALL.format(scenario=str(sc), samples=4, chunk=4).replace("orders = [1, 2]", "orders = [1]")
+            .replace('"technique.fx_max"', '"crew.mass"').replace("mean = 1100.0", "mean = 60.0")
+            .replace("std = 55.0", "std = 3.0"))
+    path = small_study(tmp_path, text=text)
+    results = {}
+    for backend in ("batch", "fmu"):
+        out = tmp_path / backend
+        assert main(["study", path, "--out", str(out), "--json", "--workers", "1",
+                     "--backend", backend]) == 0
+        capsys.readouterr()
+        db = sqlite3.connect(out / "study.sqlite")
+        results[backend] = dict(db.execute("SELECT id, mean_surge_velocity FROM samples"))
+    assert results["fmu"].keys() == results["batch"].keys()
+    for i, v in results["batch"].items():
+        assert results["fmu"][i] == pytest.approx(v, rel=3e-3)
