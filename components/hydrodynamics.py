@@ -281,7 +281,8 @@ class Hydrodynamics:
         from .hull import rotation_matrix
         position = np.asarray(position, dtype=float)
         R = rotation_matrix(yaw, pitch, roll)
-        depth, r = self.strips(position, R)
+        depth, r_x, r_y = self.strips(position, R)
+        r = np.stack([r_x, r_y], -1)                                  # (S, 2) global x, y offsets
         fb = self.shape.freeboard
         area, girth, breadth = section_properties(self.a_s, depth, fb)
         rg = self.rho * self.g * self.dx
@@ -310,100 +311,6 @@ class Hydrodynamics:
               "frontal_area": area.max(), "waterplane_area": (breadth * self.dx).sum()}
         return jac, hs
 
-    def resistance(self, surge_velocity, areas):
-        """Resistance R (N, positive against forward motion) at surge velocity u (m/s)."""
-        u = np.asarray(surge_velocity)
-        c = (self.C_dx * areas["frontal_area"] + self.C_v * areas["wetted_area"]
-             + self.C_dw * areas["waterplane_area"])
-        return 0.5 * self.rho * self.drag_scale * c * np.abs(u) * u
-
-    def resistance_per_speed_squared(self, areas):
-        """R / u^2 (N s^2/m^2) at the given wetted areas."""
-        return self.resistance(1.0, areas)
-
-    def loads(self, position, rotation, velocity_boat, angular_velocity_boat, hydrostatics=None):
-        """Water force and moment about G (global frame), excluding added-mass terms.
-
-        velocity_boat, angular_velocity_boat: R^T G_dot and R^T omega (..., 3).
-        hydrostatics: ``self.hydrostatics(position, rotation)`` if already computed.
-        Returns dict with force, moment (global), resistance (N), and the areas.
-        """
-        hs = self.hydrostatics(position, rotation) if hydrostatics is None else hydrostatics
-        R_drag = self.resistance(velocity_boat[..., 0], hs)
-        nu6 = np.concatenate([velocity_boat, angular_velocity_boat], axis=-1)
-        damp = -matvec6(self.damping, nu6)
-        u, v, w = velocity_boat[..., 0], velocity_boat[..., 1], velocity_boat[..., 2]
-        p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]
-        F_fin = -self.fin_coefficient * np.abs(u) * (v + r * self.fin_x - p * self.fin_z)
-        zero = 0.0 * R_drag
-        f_boat = damp[..., :3] + np.stack([-R_drag, F_fin, zero], -1)
-        m_boat = damp[..., 3:] + np.stack([-self.fin_z * F_fin, zero, self.fin_x * F_fin], -1)
-        force = hs["force"] + matvec(rotation, f_boat)
-        moment = hs["moment"] + matvec(rotation, m_boat)
-        out = dict(hs)
-        out.update(force=force, moment=moment, resistance=R_drag)
-        return out
-
-    def added_mass_global(self, rotation):
-        """Added-mass matrix rotated to the global frame, about G, (..., 6, 6)."""
-        return _rotate6(self.added_mass, rotation)
-
-    def damping_global(self, rotation):
-        """Radiation damping matrix S_s in the global frame, about G, (..., 6, 6).
-
-        The radiation force and moment are -damping_global(R) [G_dot, omega]
-        (global velocities), the same term loads() adds in the boat frame.
-        """
-        return _rotate6(self.damping, rotation)
-
-    def load_velocity_jacobian(self, velocity_boat, angular_velocity_boat, areas, rotation):
-        """-d(water force, moment about G)/d(G_dot, omega), global, (6, 6).
-
-        The radiation damping plus the linearisation of the resistance and
-        the fin's lift about the given velocities (boat frame) and wetted
-        areas; the loads change by -D d(G_dot, omega) to first order.
-        For a co-simulation unit that integrates the hull across a step with
-        the water loads linearised about the communication point.
-        """
-        u, v = float(velocity_boat[0]), float(velocity_boat[1])
-        p, r = float(angular_velocity_boat[0]), float(angular_velocity_boat[2])
-        c = (self.C_dx * areas["frontal_area"] + self.C_v * areas["wetted_area"]
-             + self.C_dw * areas["waterplane_area"])
-        J = np.zeros((6, 6))
-        J[0, 0] = -self.rho * self.drag_scale * c * abs(u)
-        k = self.fin_coefficient
-        lateral = v + r * self.fin_x - p * self.fin_z
-        g = np.array([-k * np.sign(u) * lateral, -k * abs(u), 0.0, k * abs(u) * self.fin_z,
-                      0.0, -k * abs(u) * self.fin_x])
-        # slender-body hull lift -c_h |u| v at G, and the rudder's yaw-rate term
-        J[1, 0] += -self.hull_lift_coefficient * np.sign(u) * v
-        J[1, 1] += -self.hull_lift_coefficient * abs(u)
-        g[5] += -self.steering[1] / self.fin_x
-        J[1] += g
-        J[3] += -self.fin_z * g
-        J[5] += self.fin_x * g
-        return self.damping_global(rotation) - _rotate6(J, rotation)
-
-    def hydrostatic_jacobian(self, position, yaw, pitch, roll, eps=1e-7):
-        """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
-
-        Forward differences of ``hydrostatics`` (units N/m, N/rad, N m/m, N m/rad),
-        the four poses in one batched call. For a co-simulation unit that
-        integrates the hull across a step with the water loads linearised
-        about the communication point. Returns (jacobian, hydrostatics at the
-        unperturbed pose).
-        """
-        from .hull import rotation_matrix
-        position = np.asarray(position, dtype=float)
-        pos = np.tile(position, (4, 1))
-        pos[1, 2] += eps
-        pitches = np.array([pitch, pitch, pitch + eps, pitch])
-        rolls = np.array([roll, roll, roll, roll + eps])
-        hs = self.hydrostatics(pos, rotation_matrix(np.full(4, yaw), pitches, rolls))
-        loads = np.concatenate([hs["force"], hs["moment"]], axis=-1)     # (4, 6)
-        jac = ((loads[1:] - loads[0]) / eps).T
-        base = {k: v[0] for k, v in hs.items()}
-        return jac, base
 
 
 def _rotate6(M, rotation):

@@ -64,3 +64,21 @@ def test_resistance_grows_with_immersion(lw1x):
     deep = hd.hydrostatics(np.array([0, 0, z0 - 0.01]), np.eye(3))
     assert hd.resistance(4.5, deep) > hd.resistance(4.5, shallow) > 0
     assert hd.resistance(-4.5, deep) == -hd.resistance(4.5, deep)
+
+
+def test_steering_and_hull_lift_act_in_loads(m4):
+    """A yawed four is turned back by its rudder; a drifting hull meets a lateral force."""
+    from components.hull import rotation_matrix
+    hd = m4.hydrodynamics
+    G = np.array([0.0, 0.0, -hd.shape.centre_z])
+    u = np.array([5.5, 0.0, 0.0])
+    still = hd.loads(G, rotation_matrix(0.0, 0.0, 0.0), u, np.zeros(3))
+    yawed = hd.loads(G, rotation_matrix(0.01, 0.0, 0.0), u, np.zeros(3))
+    assert yawed["moment"][2] - still["moment"][2] == pytest.approx(-2000.0 * 0.01, rel=0.05)
+    drift = hd.loads(G, rotation_matrix(0.0, 0.0, 0.0), u + [0.0, 0.1, 0.0], np.zeros(3))
+    lateral = drift["force"][1] - still["force"][1]
+    lift = 0.5 * hd.rho * np.pi * hd.shape.section_radius ** 2 * 5.5 * 0.1
+    fin = hd.fin_coefficient * 5.5 * 0.1
+    radiation = hd.damping[1, 1] * 0.1
+    assert lateral == pytest.approx(-(lift + fin + radiation), rel=1e-6)
+    assert lift > 0.3 * (lift + fin + radiation)

@@ -187,3 +187,14 @@ def test_fmu_backend_agrees_with_the_batched_engine(tmp_path, capsys):
     assert results["fmu"].keys() == results["batch"].keys()
     for i, v in results["batch"].items():
         assert results["fmu"][i] == pytest.approx(v, rel=3e-3)
+
+
+def test_unequal_four_reaches_a_periodic_state():
+    """Unequal seats leave a mean yaw moment: the rudder and the hull's lift
+    must still let the four settle (it turned in circles without them)."""
+    sc = scenario.load(M4)
+    vals = {"seat.1.fx_max": np.array([1191.0, 1300.0]), "seat.3.fx_max": np.array([1260.0, 1300.0]),
+            "seat.4.fx_max": np.array([1128.0, 1300.0]), "seat.4.mass": np.array([77.0, 85.0])}
+    r = batch.BatchEngine(sc, vals, steps_per_stroke=30, transient_strokes=10).run()
+    assert r.failure == [None, None]
+    assert r.mean_surge_velocity[0] < r.mean_surge_velocity[1]
