@@ -3,6 +3,7 @@
     rowsim simulate SCENARIO [--json] [--out DIR] [--set key=value ...]
     rowsim calibrate SCENARIO --target V_X [--set key=value ...]
     rowsim study STUDY [--out DIR] [--json] [--workers N]
+                       [--executor pool|dask] [--scheduler tcp://HOST:PORT]
     rowsim study --report-only DIR
 
 Bad input: one line on stderr naming the file and the key, exit status 2.
@@ -22,6 +23,7 @@ import numpy as np
 
 from . import boat as boat_mod, metrics, output, reference, scenario
 from .scenario import ScenarioError
+from .dask_executor import ClusterError
 from .study import StudyFailed
 
 
@@ -54,7 +56,13 @@ def _parser():
     st.add_argument("study", nargs="?", help="study file (TOML), e.g. studies/lw1x_paper.toml")
     st.add_argument("--out", help="study folder (default runs/STUDYNAME); rerun to resume")
     st.add_argument("--json", action="store_true", help="print summary.json on stdout")
-    st.add_argument("--workers", type=int, help="processes (default: one per core)")
+    st.add_argument("--workers", type=int, help="processes of the local pool or LocalCluster "
+                                                "(default: one per core)")
+    st.add_argument("--executor", choices=["pool", "dask"], default="pool",
+                    help="where samples run: a local process pool (default) or a Dask cluster")
+    st.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="with --executor dask: a running Dask scheduler (default: start a "
+                         "LocalCluster on 127.0.0.1)")
     st.add_argument("--report-only", metavar="DIR", help="rebuild the report of a finished study")
     return p
 
@@ -67,8 +75,14 @@ def cmd_study(args):
         return 0
     if not args.study:
         raise UsageError("study: give a study file or --report-only DIR")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("study: --scheduler needs --executor dask")
+    if args.scheduler and args.workers:
+        raise UsageError("study: --workers sizes a local pool or LocalCluster; a cluster at "
+                         "--scheduler has its own workers")
     try:
-        summary, folder = study.run_study(args.study, args.out, args.workers)
+        summary, folder = study.run_study(args.study, args.out, args.workers,
+                                          executor=args.executor, scheduler=args.scheduler)
     except KeyboardInterrupt:
         print("rowsim: interrupted; finished samples are saved, run the same command again to resume",
               file=sys.stderr)
@@ -217,6 +231,9 @@ def main(argv=None):
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
     except ScenarioError as exc:
+        print(f"rowsim: error: {exc}", file=sys.stderr)
+        return 2
+    except ClusterError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
     except StudyFailed as exc:

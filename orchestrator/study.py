@@ -4,9 +4,9 @@ section 7).
 
 Pieces, each small: ``load_study`` (validation), ``Store`` (the SQLite
 record of every sample), ``run_samples`` (chunks through the batched engine in
-a process pool, streamed into the store), ``analyse`` (expansions, choice of
-order, sensitivities, Sobol indices, equivalences) and ``report`` (figures
-and Markdown).
+a process pool or on a Dask cluster, streamed into the store), ``analyse``
+(expansions, choice of order, sensitivities, Sobol indices, equivalences) and
+``report`` (figures and Markdown).
 """
 from __future__ import annotations
 
@@ -242,29 +242,58 @@ def _validate_samples(scenario, keys, x):
     return valid, failures
 
 
-def run_samples(st, store, workers=None, progress=None):
-    """Evaluate every sample not yet in the store, in chunks, streaming results in."""
+EXECUTORS = ("pool", "dask")
+
+
+def _chunks(todo, cap, workers):
+    """Consecutive chunks of at most ``cap`` samples, at least one per worker."""
+    chunk = max(1, min(cap, math.ceil(len(todo) / workers)))
+    return [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+
+
+def run_samples(st, store, workers=None, progress=None, executor="pool", scheduler=None):
+    """Evaluate every sample not yet in the store, in chunks, streaming results in.
+
+    executor "pool": a local process pool of ``workers`` processes (default one
+    per core). executor "dask": the Dask scheduler at ``scheduler`` or, without
+    one, a LocalCluster of ``workers`` processes (orchestrator.dask_executor).
+    Either way this process alone writes the store, one transaction per chunk.
+    """
     from .sampling import sample
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
     n = st["samples"]
     xi, x = sample(distributions(st), n, st["sampler"], st["seed"])
     keys = [i["key"] for i in st["inputs"]]
-    todo = [i for i in range(n) if i not in store.done()]
-    workers = workers or os.cpu_count() or 1
-    chunk = max(1, min(st["engine"]["chunk"], math.ceil(len(todo) / workers)))
-    chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+    done = store.done()
+    todo = [i for i in range(n) if i not in done]
     finished = n - len(todo)
     if progress:
         progress(finished, n)
-    if not chunks:
+    if not todo:
         return
+
+    def finish(c, result):
+        nonlocal finished
+        v, eta, f = result
+        store.write(c, x[c], v, eta, f)
+        finished += len(c)
+        if progress:
+            progress(finished, n)
+
+    if executor == "dask":
+        from .dask_executor import DaskRunner
+        with DaskRunner(scheduler, workers) as runner:
+            chunks = _chunks(todo, st["engine"]["chunk"], runner.nthreads)
+            runner.run(evaluate_chunk, [(c, (st["scenario_data"], keys, x[c], st["engine"]))
+                                        for c in chunks], finish)
+        return
+    workers = workers or os.cpu_count() or 1
+    chunks = _chunks(todo, st["engine"]["chunk"], workers)
     workers = min(workers, len(chunks))
     if workers == 1:
         for c in chunks:
-            v, eta, f = evaluate_chunk(st["scenario_data"], keys, x[c], st["engine"])
-            store.write(c, x[c], v, eta, f)
-            finished += len(c)
-            if progress:
-                progress(finished, n)
+            finish(c, evaluate_chunk(st["scenario_data"], keys, x[c], st["engine"]))
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending = {pool.submit(evaluate_chunk, st["scenario_data"], keys, x[c], st["engine"]): c
@@ -274,11 +303,7 @@ def run_samples(st, store, workers=None, progress=None):
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     c = pending.pop(fut)
-                    v, eta, f = fut.result()
-                    store.write(c, x[c], v, eta, f)
-                    finished += len(c)
-                    if progress:
-                        progress(finished, n)
+                    finish(c, fut.result())
         except KeyboardInterrupt:
             for fut in pending:
                 fut.cancel()
@@ -392,8 +417,11 @@ def _public(st):
     return {k: v for k, v in st.items() if k != "scenario_data"}
 
 
-def run_study(study_path, out=None, workers=None, progress=True):
-    """Load, run (resuming), fit and report. Returns (summary, folder)."""
+def run_study(study_path, out=None, workers=None, progress=True, executor="pool", scheduler=None):
+    """Load, run (resuming), fit and report. Returns (summary, folder).
+
+    ``executor`` and ``scheduler`` choose where the samples run (run_samples).
+    """
     start = time.perf_counter()
     st = load_study(study_path)
     folder = out or os.path.join("runs", os.path.splitext(os.path.basename(study_path))[0])
@@ -402,7 +430,7 @@ def run_study(study_path, out=None, workers=None, progress=True):
         with store.db:
             store.db.execute("INSERT OR REPLACE INTO meta VALUES ('study', ?)", (json.dumps(_public(st)),))
         bar = ProgressBar() if progress else None
-        run_samples(st, store, workers, bar)
+        run_samples(st, store, workers, bar, executor, scheduler)
         rows = store.results()
     finally:
         store.close()

@@ -1,0 +1,110 @@
+"""Run a study's chunks on a Dask cluster (dask.distributed).
+
+``DaskRunner(scheduler)`` connects to a running scheduler (``tcp://HOST:PORT``)
+or, without one, starts a LocalCluster of worker processes bound to
+127.0.0.1. ``run`` submits one task per chunk (one batched evaluation,
+``study.evaluate_chunk``) and hands every finished chunk to a callback in the
+client, which writes it to the study's SQLite store: workers never see the
+database.
+
+Faults. A worker that dies (killed, out of memory, node lost) takes its
+running and queued tasks with it; the scheduler reschedules them on the other
+workers by itself. A task whose workers keep dying (more than
+``distributed.scheduler.allowed-failures``, 3 by default) is given up as
+KilledWorker and the study stops, keeping every finished chunk for a resume.
+``retries`` reruns a task that raised an exception on a worker. A scheduler
+that cannot be reached fails within ``CONNECT_TIMEOUT`` seconds.
+"""
+from __future__ import annotations
+
+import os
+import uuid
+
+CONNECT_TIMEOUT = 5.0     # s to reach a scheduler
+WORKER_WAIT = 60.0        # s to wait for a first worker to join a scheduler that has none
+RETRIES = 2               # reruns of a chunk whose task raised on a worker
+
+
+class ClusterError(Exception):
+    """The Dask cluster cannot be reached or cannot run the study (exit status 2)."""
+
+
+class DaskRunner:
+    """A Client on a given scheduler, or on a LocalCluster of ``workers`` processes."""
+
+    def __init__(self, scheduler=None, workers=None, connect_timeout=CONNECT_TIMEOUT):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ClusterError("--executor dask needs dask.distributed: "
+                               "pip install -e '.[dask]'") from None
+        self.cluster = None
+        self.address = scheduler
+        if scheduler is None:
+            self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                        threads_per_worker=1, processes=True,
+                                        host="127.0.0.1", dashboard_address=None)
+            self.address = self.cluster.scheduler_address
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(scheduler, timeout=connect_timeout)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} "
+                                   f"(within {connect_timeout:g} s): {exc}") from None
+        try:
+            if not self.client.nthreads():
+                self.client.wait_for_workers(1, timeout=WORKER_WAIT)
+        except TimeoutError:
+            self.close()
+            raise ClusterError(f"the Dask scheduler at {self.address} has no workers "
+                               f"(none joined within {WORKER_WAIT:g} s)") from None
+
+    @property
+    def nthreads(self):
+        """Worker threads in the cluster now (sizes the chunks like a pool's processes)."""
+        return sum(self.client.nthreads().values()) or 1
+
+    def run(self, fn, tasks, finish):
+        """``tasks``: (tag, args) pairs; calls finish(tag, fn(*args)) as each one completes."""
+        from distributed import as_completed
+        from distributed.scheduler import KilledWorker
+        run_id = uuid.uuid4().hex[:8]
+        futures = {}
+        for k, (tag, args) in enumerate(tasks):
+            fut = self.client.submit(fn, *args, key=f"rowsim-chunk-{run_id}-{k}",
+                                     retries=RETRIES, pure=False)
+            futures[fut] = tag
+        try:
+            for fut in as_completed(list(futures)):
+                tag = futures[fut]
+                try:
+                    result = fut.result()
+                except KilledWorker as exc:
+                    raise ClusterError(f"a chunk kept killing the workers of {self.address} "
+                                       f"and was given up ({exc}); finished samples are saved, "
+                                       "rerun to resume") from None
+                except ImportError as exc:
+                    raise ClusterError(f"a worker of {self.address} cannot import rowsim ({exc}): "
+                                       "install the same commit on every worker, see README") from None
+                except Exception as exc:
+                    if fut.status == "cancelled" or type(exc).__name__ == "CancelledError":
+                        raise ClusterError(f"lost the Dask scheduler at {self.address}; finished "
+                                           "samples are saved, rerun to resume") from None
+                    raise
+                del futures[fut]
+                finish(tag, result)
+        finally:
+            if futures:
+                self.client.cancel(list(futures))
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
