@@ -1,0 +1,275 @@
+"""Studies on a real dask.distributed cluster on loopback (issue 6).
+
+A scheduler and two worker processes (no nanny: a killed worker stays dead)
+are started by the module fixture; workers import this checkout through
+PYTHONPATH. The study is small but cut into many chunks of two samples so
+that it runs for several seconds and a worker can be killed while chunks run.
+"""
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+distributed = pytest.importorskip("distributed")
+
+from conftest import LW1X, ROOT  # noqa: E402
+from test_study import SMALL  # noqa: E402
+from orchestrator import study  # noqa: E402
+from orchestrator.cli import main  # noqa: E402
+
+SAMPLES, CHUNK = 32, 2
+
+
+def env():
+    e = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    e.pop("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", None)
+    return e
+
+
+@pytest.fixture(scope="module")
+def study_file(tmp_path_factory):
+    """A small LW1x study of short runs (4 + 3 strokes, so no steady-state verdict)."""
+    d = tmp_path_factory.mktemp("dask-study")
+    sc = d / "lw1x.toml"
+    text = open(LW1X).read()
+    for old, new in (("steady_tolerance = 1e-4", "steady_tolerance = 1.0"),
+                     ("averaging_strokes = 15", "averaging_strokes = 3")):
+        assert old in text
+        text = text.replace(old, new)
+    sc.write_text(text)
+    p = d / "small.toml"
+    p.write_text(SMALL.format(scenario=sc, samples=SAMPLES, chunk=CHUNK)
+                 .replace("steps_per_stroke = 30", "steps_per_stroke = 20")
+                 .replace("transient_strokes = 10", "transient_strokes = 4"))
+    return str(p)
+
+
+@pytest.fixture(scope="module")
+def local_summary(study_file, tmp_path_factory):
+    """The same study run and fitted in this process (same seed, same chunks of two)."""
+    st = study.load_study(study_file)
+    store = study.Store(str(tmp_path_factory.mktemp("local")), study.study_fingerprint(st), study_file)
+    try:
+        study.run_samples(st, store, workers=1)
+        summary, _ = study.analyse(st, store.results())
+    finally:
+        store.close()
+    assert summary["samples"] == SAMPLES and summary["failed"] == 0
+    return summary
+
+
+class Cluster:
+    def __init__(self, folder):
+        self.folder = folder
+        self.sched_file = os.path.join(folder, "scheduler.json")
+        self.scheduler = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+             "--port", "0", "--no-dashboard", "--scheduler-file", self.sched_file],
+            cwd=ROOT, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.workers = []
+        deadline = time.monotonic() + 30
+        while not os.path.exists(self.sched_file):
+            assert self.scheduler.poll() is None, "the scheduler exited"
+            assert time.monotonic() < deadline, "the scheduler did not start"
+            time.sleep(0.1)
+        time.sleep(0.2)
+        with open(self.sched_file) as fh:
+            self.address = json.load(fh)["address"]
+        self.client = distributed.Client(self.address, timeout=10)
+
+    def start_worker(self):
+        k = len(self.workers)
+        self.workers.append(subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nthreads", "1",
+             "--nworkers", "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
+             "--name", f"w{k}"],
+            cwd=ROOT, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+
+    def ensure_workers(self, n=2):
+        alive = [w for w in self.workers if w.poll() is None]
+        for _ in range(n - len(alive)):
+            self.start_worker()
+        self.client.wait_for_workers(n, timeout=30)
+
+    def worker_pids(self):
+        return self.client.run(os.getpid)
+
+    def close(self):
+        try:
+            self.client.close()
+        finally:
+            for p in self.workers + [self.scheduler]:
+                if p.poll() is None:
+                    p.terminate()
+            for p in self.workers + [self.scheduler]:
+                try:
+                    p.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    c = Cluster(str(tmp_path_factory.mktemp("cluster")))
+    try:
+        c.ensure_workers(2)
+        yield c
+    finally:
+        c.close()
+
+
+def rows(db_path):
+    if not os.path.exists(db_path):
+        return []
+    db = sqlite3.connect(db_path, timeout=10)
+    try:
+        return db.execute("SELECT id, status FROM samples").fetchall()
+    except sqlite3.OperationalError:      # the table does not exist yet
+        return []
+    finally:
+        db.close()
+
+
+def values(db_path):
+    db = sqlite3.connect(db_path, timeout=10)
+    try:
+        return dict(db.execute("SELECT id, mean_surge_velocity FROM samples").fetchall())
+    finally:
+        db.close()
+
+
+def same_summary(a, b):
+    for out, e in a["outputs"].items():
+        f = b["outputs"][out]
+        assert f["order"] == e["order"]
+        for key in ("mean", "std", "error", "sample_mean", "sample_std"):
+            assert f[key] == pytest.approx(e[key], rel=1e-12, abs=1e-15), (out, key)
+        for key in ("sensitivities", "sobol_first", "sobol_total"):
+            assert f[key] == pytest.approx(e[key], rel=1e-12, abs=1e-15), (out, key)
+    assert (a["samples"], a["failed"]) == (b["samples"], b["failed"])
+
+
+def test_workers_import_this_checkout(cluster):
+    import orchestrator
+    files = cluster.client.run(lambda: __import__("orchestrator").__file__)
+    assert len(files) == 2
+    assert set(files.values()) == {orchestrator.__file__}
+
+
+def test_worker_killed_mid_study(cluster, study_file, local_summary, tmp_path, monkeypatch):
+    """Kill a worker that holds a chunk; its chunks rerun on the other one."""
+    cluster.ensure_workers(2)
+    out = tmp_path / "out"
+    db_path = str(out / "study.sqlite")
+    writes = []
+    real_write = study.Store.write
+
+    def counting_write(self, ids, *args):
+        writes.extend(int(i) for i in ids)
+        return real_write(self, ids, *args)
+
+    monkeypatch.setattr(study.Store, "write", counting_write)
+    killed = {}
+    pids = cluster.worker_pids()
+    assert sorted(pids.values()) == sorted(w.pid for w in cluster.workers if w.poll() is None)
+
+    def killer():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            n = len(rows(db_path))
+            if n >= CHUNK:
+                busy = {a: ks for a, ks in cluster.client.processing().items()
+                        if any(str(k).startswith("rowsim-chunk-") for k in ks)}
+                if busy:
+                    addr = sorted(busy)[0]
+                    pid = pids[addr]
+                    killed.update(addr=addr, pid=pid, rows=n, tasks=len(busy[addr]))
+                    os.kill(pid, signal.SIGKILL)
+                    return
+            time.sleep(0.05)
+
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
+    summary, _ = study.run_study(study_file, str(out), executor="dask",
+                                 scheduler=cluster.address, progress=False)
+    t.join(timeout=5)
+    assert killed, "no worker was killed while chunks ran"
+    assert killed["rows"] < SAMPLES and killed["tasks"] >= 1
+    assert killed["pid"] in [w.pid for w in cluster.workers]
+    # the killed worker is gone for good, so the other one finished the study
+    deadline = time.monotonic() + 10
+    while killed["addr"] in cluster.client.scheduler_info()["workers"] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert killed["addr"] not in cluster.client.scheduler_info()["workers"]
+    # every sample written once, by the client, and stored once
+    assert sorted(writes) == list(range(SAMPLES))
+    assert sorted(r[0] for r in rows(db_path)) == list(range(SAMPLES))
+    assert all(r[1] == "ok" for r in rows(db_path))
+    same_summary(local_summary, summary)
+
+
+def test_client_interrupted_and_restarted_resumes(cluster, study_file, local_summary, tmp_path):
+    cluster.ensure_workers(2)
+    out = tmp_path / "out"
+    db_path = str(out / "study.sqlite")
+    cmd = [sys.executable, "-m", "orchestrator.cli", "study", study_file, "--out", str(out),
+           "--json", "--executor", "dask", "--scheduler", cluster.address]
+    p = subprocess.Popen(cmd, cwd=ROOT, env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(rows(db_path)) < 2 * CHUNK and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, err
+    assert "resume" in err
+    first = rows(db_path)
+    assert 2 * CHUNK <= len(first) < SAMPLES
+    before = values(db_path)
+    # nothing is left running on the cluster for the interrupted client
+    deadline = time.monotonic() + 10
+    while any(cluster.client.processing().values()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(cluster.client.processing().values())
+    r = subprocess.run(cmd, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    # the restart starts from the finished samples and leaves their rows alone
+    assert f" {len(first)}/{SAMPLES} samples" in r.stderr.splitlines()[0], r.stderr
+    after = values(db_path)
+    assert sorted(after) == list(range(SAMPLES))
+    assert {i: after[i] for i in before} == before
+    same_summary(local_summary, json.loads(r.stdout))
+
+
+def test_unreachable_scheduler_fails_fast(study_file, tmp_path, capsys):
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]            # closed again below: nothing listens there
+    address = f"tcp://127.0.0.1:{port}"
+    out = tmp_path / "out"
+    t = time.monotonic()
+    code = main(["study", study_file, "--out", str(out), "--executor", "dask", "--scheduler", address])
+    elapsed = time.monotonic() - t
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err
+    assert address in err and "cannot reach" in err
+    assert elapsed < 15
+    assert rows(str(out / "study.sqlite")) == []
+
+
+def test_scheduler_without_dask_executor_is_a_usage_error(study_file, capsys):
+    assert main(["study", study_file, "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--executor dask" in capsys.readouterr().err
