@@ -17,6 +17,7 @@ that cannot be reached fails within ``CONNECT_TIMEOUT`` seconds.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 import uuid
 
@@ -27,6 +28,20 @@ RETRIES = 2               # reruns of a chunk whose task raised on a worker
 
 class ClusterError(Exception):
     """The Dask cluster cannot be reached or cannot run the study (exit status 2)."""
+
+
+def code_digest():
+    """sha256 of this rowsim's Python sources (components/ and orchestrator/)."""
+    import components
+    import orchestrator
+    h = hashlib.sha256()
+    for pkg in (components, orchestrator):
+        folder = os.path.dirname(os.path.abspath(pkg.__file__))
+        for name in sorted(os.listdir(folder)):
+            if name.endswith(".py"):
+                with open(os.path.join(folder, name), "rb") as fh:
+                    h.update(f"{pkg.__name__}/{name}\0".encode() + fh.read() + b"\0")
+    return h.hexdigest()
 
 
 class DaskRunner:
@@ -59,6 +74,25 @@ class DaskRunner:
             self.close()
             raise ClusterError(f"the Dask scheduler at {self.address} has no workers "
                                f"(none joined within {WORKER_WAIT:g} s)") from None
+        try:
+            self.check_workers()
+        except BaseException:
+            self.close()
+            raise
+
+    def check_workers(self):
+        """Every worker imports rowsim, and the same source as this client."""
+        try:
+            digests = self.client.run(code_digest)
+        except ImportError as exc:
+            raise ClusterError(f"a worker of {self.address} cannot import rowsim ({exc}): "
+                               "install the same commit on every worker, see README") from None
+        mine = code_digest()
+        other = sorted(a for a, d in digests.items() if d != mine)
+        if other:
+            raise ClusterError(f"{len(other)} of {len(digests)} workers of {self.address} run other "
+                               f"rowsim code than this client ({', '.join(other)}): install the "
+                               "same commit, without local changes, on every worker")
 
     @property
     def nthreads(self):

@@ -26,8 +26,8 @@ from orchestrator.cli import main  # noqa: E402
 SAMPLES, CHUNK = 32, 2
 
 
-def env():
-    e = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+def env(root=ROOT):
+    e = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     e.pop("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", None)
     return e
 
@@ -83,13 +83,15 @@ class Cluster:
             self.address = json.load(fh)["address"]
         self.client = distributed.Client(self.address, timeout=10)
 
-    def start_worker(self):
-        k = len(self.workers)
-        self.workers.append(subprocess.Popen(
+    def start_worker(self, root=ROOT, name=None):
+        """A worker process importing rowsim from ``root``."""
+        p = subprocess.Popen(
             [sys.executable, "-m", "distributed.cli.dask_worker", self.address, "--nthreads", "1",
              "--nworkers", "1", "--no-nanny", "--no-dashboard", "--host", "127.0.0.1",
-             "--name", f"w{k}"],
-            cwd=ROOT, env=env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+             "--name", name or f"w{len(self.workers)}"],
+            cwd=root, env=env(root), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.workers.append(p)
+        return p
 
     def ensure_workers(self, n=2):
         alive = [w for w in self.workers if w.poll() is None]
@@ -273,3 +275,31 @@ def test_unreachable_scheduler_fails_fast(study_file, tmp_path, capsys):
 def test_scheduler_without_dask_executor_is_a_usage_error(study_file, capsys):
     assert main(["study", study_file, "--scheduler", "tcp://127.0.0.1:1"]) == 2
     assert "--executor dask" in capsys.readouterr().err
+
+
+def test_worker_running_other_code_is_refused(cluster, study_file, tmp_path, capsys):
+    """A worker whose rowsim differs from the client's (one changed line) stops the study."""
+    import shutil
+    cluster.ensure_workers(2)
+    other = tmp_path / "other"
+    for pkg in ("components", "orchestrator"):
+        shutil.copytree(os.path.join(ROOT, pkg), other / pkg,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    with open(other / "orchestrator" / "batch.py", "a") as fh:
+        fh.write("\n# a local change\n")
+    w = cluster.start_worker(str(other), name="stale")
+    try:
+        cluster.client.wait_for_workers(3, timeout=30)
+        out = tmp_path / "out"
+        code = main(["study", study_file, "--out", str(out), "--executor", "dask",
+                     "--scheduler", cluster.address])
+        err = capsys.readouterr().err
+        assert code == 2 and "Traceback" not in err
+        assert "1 of 3 workers" in err and "other rowsim code" in err, err
+        assert rows(str(out / "study.sqlite")) == []
+    finally:
+        w.kill()
+        w.wait()
+        deadline = time.monotonic() + 10
+        while len(cluster.client.scheduler_info()["workers"]) > 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
