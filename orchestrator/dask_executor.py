@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import os
 import uuid
+from concurrent.futures import CancelledError
 
 CONNECT_TIMEOUT = 5.0     # s to reach a scheduler
 WORKER_WAIT = 60.0        # s to wait for a first worker to join a scheduler that has none
@@ -121,11 +122,10 @@ class DaskRunner:
                 except ImportError as exc:
                     raise ClusterError(f"a worker of {self.address} cannot import rowsim ({exc}): "
                                        "install the same commit on every worker, see README") from None
-                except Exception as exc:
-                    if fut.status == "cancelled" or type(exc).__name__ == "CancelledError":
-                        raise ClusterError(f"lost the Dask scheduler at {self.address}; finished "
-                                           "samples are saved, rerun to resume") from None
-                    raise
+                except CancelledError:
+                    raise ClusterError(f"the chunks were cancelled (lost the Dask scheduler at "
+                                       f"{self.address}?); finished samples are saved, rerun "
+                                       "to resume") from None
                 del futures[fut]
                 finish(tag, result)
         finally:
