@@ -7,6 +7,7 @@
     rowsim build-fmus [--out DIR]
     rowsim export-ssp SCENARIO --out FILE.ssp [--step H] [--set key=value ...]
     rowsim study STUDY [--out DIR] [--json] [--workers N]
+                       [--executor pool|dask] [--scheduler tcp://HOST:PORT]
     rowsim study --report-only DIR
     rowsim hull SCENARIO [--json] [--panels-length N] [--panels-girth N] [--cadences LIST] [--out FILE]
 
@@ -30,6 +31,7 @@ from . import boat as boat_mod, metrics, output, reference, scenario
 from .master import StepFailed
 from .scenario import ScenarioError
 from .ssp import InputError
+from .dask_executor import ClusterError
 from .study import StudyFailed
 
 
@@ -77,7 +79,13 @@ def _parser():
     st.add_argument("study", nargs="?", help="study file (TOML), e.g. studies/lw1x_paper.toml")
     st.add_argument("--out", help="study folder (default runs/STUDYNAME); rerun to resume")
     st.add_argument("--json", action="store_true", help="print summary.json on stdout")
-    st.add_argument("--workers", type=int, help="processes (default: one per core)")
+    st.add_argument("--workers", type=int, help="processes of the local pool or LocalCluster "
+                                                "(default: one per core)")
+    st.add_argument("--executor", choices=["pool", "dask"], default="pool",
+                    help="where samples run: a local process pool (default) or a Dask cluster")
+    st.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                    help="with --executor dask: a running Dask scheduler (default: start a "
+                         "LocalCluster on 127.0.0.1)")
     st.add_argument("--report-only", metavar="DIR", help="rebuild the report of a finished study")
     st.add_argument("--backend", choices=["batch", "fmu"], default="batch",
                     help="batch: the batched engine (default); fmu: every sample through the FMUs, "
@@ -108,8 +116,15 @@ def cmd_study(args):
         return 0
     if not args.study:
         raise UsageError("study: give a study file or --report-only DIR")
+    if args.scheduler and args.executor != "dask":
+        raise UsageError("study: --scheduler needs --executor dask")
+    if args.scheduler and args.workers:
+        raise UsageError("study: --workers sizes a local pool or LocalCluster; a cluster at "
+                         "--scheduler has its own workers")
     try:
-        summary, folder = study.run_study(args.study, args.out, args.workers, backend=args.backend)
+        summary, folder = study.run_study(args.study, args.out, args.workers,
+                                          executor=args.executor, scheduler=args.scheduler,
+                                          backend=args.backend)
     except KeyboardInterrupt:
         print("rowsim: interrupted; finished samples are saved, run the same command again to resume",
               file=sys.stderr)
@@ -348,7 +363,7 @@ def main(argv=None):
     except ScenarioError as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
-    except InputError as exc:
+    except (InputError, ClusterError) as exc:
         print(f"rowsim: error: {exc}", file=sys.stderr)
         return 2
     except StudyFailed as exc:

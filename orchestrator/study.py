@@ -4,9 +4,9 @@ section 7).
 
 Pieces, each small: ``load_study`` (validation), ``Store`` (the SQLite
 record of every sample), ``run_samples`` (chunks through the batched engine in
-a process pool, streamed into the store), ``analyse`` (expansions, choice of
-order, sensitivities, Sobol indices, equivalences) and ``report`` (figures
-and Markdown).
+a process pool or on a Dask cluster, streamed into the store), ``analyse``
+(expansions, choice of order, sensitivities, Sobol indices, equivalences) and
+``report`` (figures and Markdown).
 """
 from __future__ import annotations
 
@@ -263,43 +263,76 @@ def _validate_samples(scenario, keys, x):
     return valid, failures
 
 
-def run_samples(st, store, workers=None, progress=None, backend="batch"):
+EXECUTORS = ("pool", "dask")
+BACKENDS = ("batch", "fmu")
+
+
+def _chunks(todo, cap, workers):
+    """Consecutive chunks of at most ``cap`` samples, at least one per worker."""
+    chunk = max(1, min(cap, math.ceil(len(todo) / workers)))
+    return [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+
+
+def run_samples(st, store, workers=None, progress=None, executor="pool", scheduler=None,
+                backend="batch"):
     """Evaluate every sample not yet in the store, in chunks, streaming results in.
 
+    executor "pool": a local process pool of ``workers`` processes (default one
+    per core). executor "dask": the Dask scheduler at ``scheduler`` or, without
+    one, a LocalCluster of ``workers`` processes (orchestrator.dask_executor).
+    Either way this process alone writes the store, one transaction per chunk.
     backend "batch": chunks through the batched engine; "fmu": each sample
-    through the FMUs (built once here, shared by the workers).
+    through the FMUs (built once here, shared by the local workers).
     """
     if backend == "fmu":
+        if executor != "pool":
+            raise ValueError("the fmu backend runs on the local process pool only")
         import tempfile
         from . import fmu_build
         with tempfile.TemporaryDirectory(prefix="rowsim-fmus-") as fmu_dir:
             fmu_build.build_all(fmu_dir)
-            return _run_chunks(st, store, workers, progress, evaluate_chunk_fmu, (fmu_dir,), chunk=1)
-    return _run_chunks(st, store, workers, progress, evaluate_chunk, (st["engine"],))
+            return _run(st, store, workers, progress, executor, scheduler,
+                        evaluate_chunk_fmu, (fmu_dir,), cap=1)
+    return _run(st, store, workers, progress, executor, scheduler, evaluate_chunk, (st["engine"],))
 
 
-def _run_chunks(st, store, workers, progress, evaluate, extra, chunk=None):
+def _run(st, store, workers, progress, executor, scheduler, evaluate, extra, cap=None):
     from .sampling import sample
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    cap = cap or st["engine"]["chunk"]
     n = st["samples"]
     xi, x = sample(distributions(st), n, st["sampler"], st["seed"])
     keys = [i["key"] for i in st["inputs"]]
-    todo = [i for i in range(n) if i not in store.done()]
-    workers = workers or os.cpu_count() or 1
-    chunk = chunk or max(1, min(st["engine"]["chunk"], math.ceil(len(todo) / workers)))
-    chunks = [todo[i:i + chunk] for i in range(0, len(todo), chunk)]
+    done = store.done()
+    todo = [i for i in range(n) if i not in done]
     finished = n - len(todo)
     if progress:
         progress(finished, n)
-    if not chunks:
+    if not todo:
         return
+
+    def finish(c, result):
+        nonlocal finished
+        v, eta, f = result
+        store.write(c, x[c], v, eta, f)
+        finished += len(c)
+        if progress:
+            progress(finished, n)
+
+    if executor == "dask":
+        from .dask_executor import DaskRunner
+        with DaskRunner(scheduler, workers) as runner:
+            chunks = _chunks(todo, cap, runner.nthreads)
+            runner.run(evaluate, [(c, (st["scenario_data"], keys, x[c], *extra)) for c in chunks],
+                       finish)
+        return
+    workers = workers or os.cpu_count() or 1
+    chunks = _chunks(todo, cap, workers)
     workers = min(workers, len(chunks))
     if workers == 1:
         for c in chunks:
-            v, eta, f = evaluate(st["scenario_data"], keys, x[c], *extra)
-            store.write(c, x[c], v, eta, f)
-            finished += len(c)
-            if progress:
-                progress(finished, n)
+            finish(c, evaluate(st["scenario_data"], keys, x[c], *extra))
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
         pending = {pool.submit(evaluate, st["scenario_data"], keys, x[c], *extra): c
@@ -309,11 +342,7 @@ def _run_chunks(st, store, workers, progress, evaluate, extra, chunk=None):
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     c = pending.pop(fut)
-                    v, eta, f = fut.result()
-                    store.write(c, x[c], v, eta, f)
-                    finished += len(c)
-                    if progress:
-                        progress(finished, n)
+                    finish(c, fut.result())
         except KeyboardInterrupt:
             for fut in pending:
                 fut.cancel()
@@ -433,11 +462,13 @@ def _public(st):
     return {k: v for k, v in st.items() if k != "scenario_data"}
 
 
-def run_study(study_path, out=None, workers=None, progress=True, backend="batch"):
+def run_study(study_path, out=None, workers=None, progress=True, executor="pool", scheduler=None,
+              backend="batch"):
     """Load, run (resuming), fit and report. Returns (summary, folder).
 
-    backend: "batch" (the batched engine) or "fmu" (every sample through the
-    FMUs); a study folder holds the results of one backend only.
+    ``executor`` and ``scheduler`` choose where the samples run, ``backend``
+    how: "batch" (the batched engine) or "fmu" (every sample through the
+    FMUs); a study folder holds the results of one backend only (run_samples).
     """
     start = time.perf_counter()
     st = load_study(study_path)
@@ -449,7 +480,7 @@ def run_study(study_path, out=None, workers=None, progress=True, backend="batch"
             store.db.execute("INSERT OR REPLACE INTO meta VALUES ('study', ?)", (json.dumps(_public(st)),))
         bar = ProgressBar() if progress else None
         t_sim = time.perf_counter()
-        run_samples(st, store, workers, bar, backend)
+        run_samples(st, store, workers, bar, executor, scheduler, backend)
         rows = store.results()
     finally:
         store.close()
