@@ -24,6 +24,7 @@ import numpy as np
 from components.hull import rotation_matrix
 from components.vectors import matvec
 from . import boat as boat_mod
+from .reference import equilibria
 from .scenario import _spec_for
 
 
@@ -97,15 +98,11 @@ class BatchEngine:
                      for k, v in crew.items() if k != "mass"}
         self.crew_mass = np.broadcast_to(np.asarray(crew["mass"], dtype=float), (n,)).copy()
         t_stage = phases * T[None, :]                                       # (2N, n)
-        self.oarlock = np.broadcast_to(b.oars.oarlock_forces(t_stage),
-                                       (2 * self.N, n) + b.oars.oarlock_position.shape).copy()
-        k = (b.oars.hand_radius / b.oars.oar_length)[:, None]
-        self.blade = k * self.oarlock
-        self.hand = (1.0 - k) * self.oarlock
-        self.oar_force = self.blade.sum(axis=-2)
-        from components.vectors import cross
-        self.oar_moment = (cross(b.oars.oarlock_position, self.oarlock)
-                           - cross(self.crew["hands"], self.hand)).sum(axis=-2)
+        # the oars' force and moment at each stage (level, no roll: the crew
+        # balance, which depends on the state, is added at every step)
+        oar = b.oars.loads(t_stage, self.crew["hands"])
+        self.oar_force = np.broadcast_to(oar["force"], (2 * self.N, n, 3)).copy()
+        self.oar_moment = np.broadcast_to(oar["moment"], (2 * self.N, n, 3)).copy()
 
     def _crew_at(self, j):
         out = {k: v[j] for k, v in self.crew.items()}
@@ -137,7 +134,7 @@ class BatchEngine:
         """
         w = self.step_fraction.T[..., None]                        # (N, n, 1) weights of the nodes
         s_mean = (self.crew["s"][0::2] * w).sum(axis=0)             # (n, 3)
-        z, pitch = equilibrium_batch(self.boat, s_mean, self.crew_mass)
+        z, pitch, _ = equilibria(self.boat, s_mean, self.crew_mass)
         y = np.zeros((self.n, 12))
         y[:, 2], y[:, 4] = z, pitch
         # stroke-mean thrust: Simpson on each step (node, midpoint, node)
@@ -315,35 +312,3 @@ def stroke_nodes(drive_fraction, technique, N):
         nodes[s, -1] = 1.0
     return nodes
 
-
-def equilibrium_batch(boat, s_mean, crew_mass, tol=1e-13, max_iterations=50):
-    """Heave (Z of G) and pitch at rest for every sample, by Newton's method.
-
-    s_mean (n, 3): the crew's first mass moment (boat frame); crew_mass (n,).
-    The same balance as reference.equilibrium (vertical force and pitch
-    moment), solved for all samples at once.
-    """
-    hull, hydro = boat.hull, boat.hydrodynamics
-    M = hull.mass + crew_mass
-    Mg = M * (-hull.g_vec[2])
-    n = len(crew_mass)
-    q = np.zeros((n, 2))
-    q[:, 0] = -hydro.shape.centre_z
-
-    def residual(q):
-        R = rotation_matrix(0.0 * q[:, 1], q[:, 1], 0.0 * q[:, 1])
-        G = np.stack([0.0 * q[:, 0], 0.0 * q[:, 0], q[:, 0]], -1)
-        hs = hydro.hydrostatics(G, R)
-        S = matvec(R, s_mean)
-        gravity_pitch = S[:, 2] * hull.g_vec[0] - S[:, 0] * hull.g_vec[2]   # (S x g)_y
-        return np.stack([(hs["force"][:, 2] - Mg) / Mg, (hs["moment"][:, 1] + gravity_pitch) / Mg], -1)
-
-    for _ in range(max_iterations):
-        r = residual(q)
-        if np.abs(r).max() < tol:
-            break
-        eps = 1e-7
-        J = np.stack([(residual(q + [eps, 0.0]) - r) / eps,
-                      (residual(q + [0.0, eps]) - r) / eps], -1)          # (n, 2, 2)
-        q = q - np.linalg.solve(J, r[..., None])[..., 0]
-    return q[:, 0], q[:, 1]

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
-from scipy.optimize import fsolve
 
 from components.hull import rotation_matrix
+from components.vectors import matvec
 from .boat import Boat
 
 
@@ -97,24 +97,45 @@ def static_moments(boat: Boat, phase=None):
 
 def equilibrium(boat: Boat, phase=None):
     """Heave (Z of G, m) and pitch (rad) at which the boat floats at rest."""
-    hull, hydro = boat.hull, boat.hydrodynamics
     crew = static_moments(boat, phase)
-    M = hull.mass + crew["mass"]
-    g = -hull.g_vec[2]
+    z, pitch, converged = equilibria(boat, np.atleast_2d(crew["s"]),
+                                     np.atleast_1d(np.asarray(crew["mass"], dtype=float)))
+    if not converged[0]:
+        raise SimulationDiverged(0.0, "no hydrostatic equilibrium found")
+    return float(z[0]), float(pitch[0])
+
+
+def equilibria(boat: Boat, s_mean, crew_mass, tol=1e-13, max_iterations=50):
+    """Heave and pitch at rest for many crews at once, by Newton's method.
+
+    s_mean (n, 3): each crew's first mass moment (boat frame); crew_mass (n,).
+    Balances the vertical force (buoyancy against the weight of hull and
+    crew) and the pitch moment about G. Returns (Z of G (n,) m, pitch (n,)
+    rad, converged (n,) bool).
+    """
+    hull, hydro = boat.hull, boat.hydrodynamics
+    Mg = (hull.mass + crew_mass) * (-hull.g_vec[2])
+    q = np.zeros((len(crew_mass), 2))
+    q[:, 0] = -hydro.shape.centre_z
 
     def residual(q):
-        R = rotation_matrix(0.0, q[1], 0.0)
-        hs = hydro.hydrostatics(np.array([0.0, 0.0, q[0]]), R)
-        S = R @ crew["s"]
-        Fz = hs["force"][2] - M * g
-        My = hs["moment"][1] + np.cross(S, hull.g_vec)[1]
-        return [Fz / (M * g), My / (M * g)]
+        R = rotation_matrix(0.0 * q[:, 1], q[:, 1], 0.0 * q[:, 1])
+        G = np.stack([0.0 * q[:, 0], 0.0 * q[:, 0], q[:, 0]], -1)
+        hs = hydro.hydrostatics(G, R)
+        S = matvec(R, s_mean)
+        gravity_pitch = S[:, 2] * hull.g_vec[0] - S[:, 0] * hull.g_vec[2]   # (S x g)_y
+        return np.stack([(hs["force"][:, 2] - Mg) / Mg, (hs["moment"][:, 1] + gravity_pitch) / Mg], -1)
 
-    q, info, ok, msg = fsolve(residual, [-boat.hydrodynamics.shape.centre_z, 0.0],
-                              full_output=True, xtol=1e-13)
-    if ok != 1:
-        raise SimulationDiverged(0.0, f"no hydrostatic equilibrium found ({msg})")
-    return float(q[0]), float(q[1])
+    eps = 1e-7
+    for _ in range(max_iterations):
+        r = residual(q)
+        if np.abs(r).max() < tol:
+            break
+        J = np.stack([(residual(q + [eps, 0.0]) - r) / eps,
+                      (residual(q + [0.0, eps]) - r) / eps], -1)          # (n, 2, 2)
+        q = q - np.linalg.solve(J, r[..., None])[..., 0]
+    converged = np.abs(residual(q)).max(axis=1) < tol
+    return q[:, 0], q[:, 1], converged
 
 
 def initial_state(boat: Boat, speed, phase=None):
