@@ -34,12 +34,6 @@ from .vectors import cross, matvec as _mv, skew
 _I3 = np.eye(3)
 
 
-def _cross1(a, b):
-    a0, a1, a2 = a.tolist()
-    b0, b1, b2 = b.tolist()
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
-
-
 def _rotation_single(yaw, pitch, roll):
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
@@ -49,8 +43,69 @@ def _rotation_single(yaw, pitch, roll):
                      [-sp, cp * sr, cp * cr]])
 
 
+def _rotation_lists(yaw, pitch, roll):
+    """R = Rz(yaw) Ry(pitch) Rx(roll) as nested lists of floats."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    return [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr]]
+
+
+def _mv3(M, v):
+    """M v for a 3 x 3 nested list M and a 3-sequence v."""
+    a, b, c = v[0], v[1], v[2]
+    return [M[0][0] * a + M[0][1] * b + M[0][2] * c,
+            M[1][0] * a + M[1][1] * b + M[1][2] * c,
+            M[2][0] * a + M[2][1] * b + M[2][2] * c]
+
+
+def _mvT(M, v):
+    """M^T v for a 3 x 3 nested list M."""
+    a, b, c = v[0], v[1], v[2]
+    return [M[0][0] * a + M[1][0] * b + M[2][0] * c,
+            M[0][1] * a + M[1][1] * b + M[2][1] * c,
+            M[0][2] * a + M[1][2] * b + M[2][2] * c]
+
+
+def _cross3(a, b):
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+# explicit Runge-Kutta tableaux (a, b, c) by order: Kutta's third-order method
+# and the classical fourth-order one (Hairer, Norsett & Wanner 1993, Solving
+# Ordinary Differential Equations I, section II.1)
+RUNGE_KUTTA = {
+    3: ([[], [0.5], [-1.0, 2.0]], [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0], [0.0, 0.5, 1.0]),
+    4: ([[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]], [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
+        [0.0, 0.5, 0.5, 1.0]),
+}
+
+
+class _Held:
+    """A hull's held inputs in plain floats (see ``Hull.held_inputs``)."""
+    __slots__ = ("mass", "vectors", "Jb", "inertia", "sxvT", "tr_sxv", "inverse_mass")
+
+    def __init__(self, mass, vectors, Jb, inertia, sxvT, tr_sxv, inverse_mass):
+        self.mass, self.vectors, self.Jb, self.inertia = mass, vectors, Jb, inertia
+        self.sxvT, self.tr_sxv, self.inverse_mass = sxvT, tr_sxv, inverse_mass
+
+
+def added_mass_to_boat(added_mass, yaw, pitch, roll):
+    """A global 6 x 6 matrix (about G; or its 36 entries by rows) turned to the
+    boat frame: Rb^T A Rb."""
+    R = _rotation_single(float(yaw), float(pitch), float(roll))
+    Rb = np.zeros((6, 6))
+    Rb[:3, :3] = R
+    Rb[3:, 3:] = R
+    return Rb.T @ np.asarray(added_mass, dtype=float).reshape(6, 6) @ Rb
+
+
 def rotation_matrix(yaw, pitch, roll):
     """R = Rz(yaw) Ry(pitch) Rx(roll), boat to global, shape (..., 3, 3)."""
+    if isinstance(yaw, float) and isinstance(pitch, float) and isinstance(roll, float):
+        return _rotation_single(yaw, pitch, roll)
     if np.ndim(yaw) == 0 and np.ndim(pitch) == 0 and np.ndim(roll) == 0:
         return _rotation_single(float(yaw), float(pitch), float(roll))
     cy, sy = np.cos(yaw), np.sin(yaw)
@@ -60,6 +115,19 @@ def rotation_matrix(yaw, pitch, roll):
         np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
         np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
         np.stack([-sp, cp * sr, cp * cr], -1)], -2)
+
+
+def rotation_derivatives(yaw, pitch, roll):
+    """dR/dpitch and dR/droll of R = Rz(yaw) Ry(pitch) Rx(roll), one pose: (2, 3, 3)."""
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    return np.array([[[-cy * sp, cy * cp * sr, cy * cp * cr],
+                      [-sy * sp, sy * cp * sr, sy * cp * cr],
+                      [-cp, -sp * sr, -sp * cr]],
+                     [[0.0, cy * sp * cr + sy * sr, -cy * sp * sr + sy * cr],
+                      [0.0, sy * sp * cr - cy * sr, -sy * sp * sr - cy * cr],
+                      [0.0, cp * cr, -cp * sr]]])
 
 
 def euler_rates(yaw, pitch, omega):
@@ -135,43 +203,129 @@ class Hull:
 
     def _accelerations_single(self, y, crew, oar_force, oar_moment, water_force,
                               water_moment, added_mass):
-        """``accelerations`` for one state, without broadcasting overhead.
+        """``accelerations`` for one state, in the boat frame and plain floats.
 
-        The same equations, with the boat-frame vectors rotated in one product:
-        J w = R J_b R^T w, I_h w likewise, and R sxv^T R^T w = R (sxv^T w_b).
+        The same equations (tests/test_hull.py checks they agree), evaluated
+        as the FMU's integrator does, through ``held_inputs`` (with the
+        added-mass matrix turned to the boat frame at this state) and
+        ``_accelerations_held``.
         """
-        R = _rotation_single(float(y[3]), float(y[4]), float(y[5]))
-        w = np.asarray(y[9:12], dtype=float)
-        wb = w @ R                                   # R^T w
+        y = np.asarray(y, dtype=float)
+        held = self.held_inputs(crew, oar_force, oar_moment,
+                                added_mass_to_boat(added_mass, y[3], y[4], y[5]))
+        water = np.concatenate([water_force, water_moment]).tolist()
+        acc = self._accelerations_held(y.tolist(), held, water)
+        return np.array(acc[:3]), np.array(acc[3:])
+
+    def held_inputs(self, crew, oar_force, oar_moment, added_mass_boat):
+        """One state's inputs in the form ``_accelerations_held`` reads.
+
+        crew, oar_force, oar_moment as for ``accelerations``; added_mass_boat:
+        the added-mass matrix in the boat frame (about G, (6, 6)). In the boat
+        frame the 6 x 6 system's matrix
+
+            M_b = [ M_tot 1 + A_tt    -[s]x + A_tr      ]
+                  [ [s]x + A_rt        I_G + J_b + A_rr ]
+
+        (J_b = tr(sxx) 1 - sxx) depends on the held inputs only, not on the
+        hull's state: it is assembled and inverted once here. The global
+        system's matrix is Rb M_b Rb^T (Rb = diag(R, R)), so M_b (Rb^T acc)
+        = Rb^T rhs solves the same equations. Vectors become Python floats.
+        """
         sxx = np.asarray(crew["sxx"], dtype=float)
         sxv = np.asarray(crew["sxv"], dtype=float)
-        Jb = (sxx[0, 0] + sxx[1, 1] + sxx[2, 2]) * _I3 - sxx
-        V = np.empty((3, 9))
-        V[:, 0] = crew["s"]
-        V[:, 1] = crew["s1"]
-        V[:, 2] = crew["s2"]
-        V[:, 3] = crew["sxa"]
-        V[:, 4] = oar_force
-        V[:, 5] = oar_moment
-        V[:, 6] = Jb @ wb
-        V[:, 7] = self.inertia @ wb
-        V[:, 8] = sxv.T @ wb
-        G = R @ V
-        S, Rs1, Rs2, Rsxa, F_oar, M_oar, Jw, Ihw, Cw = G.T
+        s = np.asarray(crew["s"], dtype=float)
         M_tot = float(self.mass) + float(crew["mass"])
-        f_c = _cross1(w, _cross1(w, S)) + 2.0 * _cross1(w, Rs1) + Rs2
-        m_c = _cross1(w, Jw) + 2.0 * (w * (sxv[0, 0] + sxv[1, 1] + sxv[2, 2]) - Cw) + Rsxa
-        rhs = np.empty(6)
-        rhs[:3] = M_tot * self.g_vec + water_force + F_oar - f_c
-        rhs[3:] = _cross1(S, self.g_vec) + water_moment + M_oar - _cross1(w, Ihw) - m_c
-        Sx = np.array([[0.0, -S[2], S[1]], [S[2], 0.0, -S[0]], [-S[1], S[0], 0.0]])
-        A = np.array(added_mass, dtype=float)
-        A[:3, :3] += M_tot * _I3
-        A[:3, 3:] -= Sx
-        A[3:, :3] += Sx
-        A[3:, 3:] += R @ (self.inertia + Jb) @ R.T
-        acc = np.linalg.solve(A, rhs)
-        return acc[:3], acc[3:]
+        Jb = (sxx[0, 0] + sxx[1, 1] + sxx[2, 2]) * _I3 - sxx
+        M = np.array(added_mass_boat, dtype=float)
+        M[:3, :3] += M_tot * _I3
+        M[3:, 3:] += self.inertia + Jb
+        x, y, z = s.tolist()          # -[s]x top right, +[s]x bottom left
+        for i, j, v in ((0, 4, z), (0, 5, -y), (1, 3, -z), (1, 5, x), (2, 3, y), (2, 4, -x)):
+            M[i, j] += v
+            M[j, i] += v
+        return _Held(M_tot, [np.asarray(crew[k], dtype=float).tolist()
+                             for k in ("s", "s1", "s2", "sxa")]
+                     + [np.asarray(oar_force, dtype=float).tolist(),
+                        np.asarray(oar_moment, dtype=float).tolist()],
+                     Jb.tolist(), self.inertia.tolist(), sxv.T.tolist(),
+                     float(sxv[0, 0] + sxv[1, 1] + sxv[2, 2]), np.linalg.inv(M).tolist())
+
+    def _accelerations_held(self, y, held, water):
+        """[G'' (3), omega' (3)], global, for one state y (12 floats) with held
+        inputs and the water force and moment (6 floats, global, about G).
+
+        The module docstring's equations with both sides turned to the boat
+        frame (R^T), where the crew terms keep their form in boat-frame
+        quantities (w_b = R^T w, g_b = R^T g):
+
+            R^T f_c = w_b x (w_b x s) + 2 w_b x s1 + s2
+            R^T m_c = w_b x (J_b w_b) + 2 (w_b tr(sxv) - sxv^T w_b) + sxa
+            rhs_b = [ M_tot g_b + R^T F_w + F_oar - R^T f_c                      ]
+                    [ s x g_b + R^T M_w + M_oar - w_b x (I_G w_b) - R^T m_c      ]
+
+        then acc_b = M_b^-1 rhs_b and G'' = R acc_b[:3], omega' = R acc_b[3:].
+        """
+        R = _rotation_lists(y[3], y[4], y[5])
+        wb = _mvT(R, y[9:12])
+        s, s1, s2, sxa, F_oar, M_oar = held.vectors
+        g = self.g_vec[2]
+        gb = [R[2][0] * g, R[2][1] * g, R[2][2] * g]     # R^T (0, 0, g)
+        Fw = _mvT(R, water[0:3])
+        Mw = _mvT(R, water[3:6])
+        a = _cross3(wb, _cross3(wb, s))
+        b = _cross3(wb, s1)
+        c = _cross3(wb, _mv3(held.Jb, wb))
+        d = _mv3(held.sxvT, wb)
+        e = _cross3(wb, _mv3(held.inertia, wb))
+        sg = _cross3(s, gb)
+        M_tot, tr = held.mass, held.tr_sxv
+        rhs = ([M_tot * gb[i] + Fw[i] + F_oar[i] - a[i] - 2.0 * b[i] - s2[i] for i in range(3)]
+               + [sg[i] + Mw[i] + M_oar[i] - e[i] - c[i] - 2.0 * (wb[i] * tr - d[i]) - sxa[i]
+                  for i in range(3)])
+        r0, r1, r2, r3, r4, r5 = rhs
+        acc = [m[0] * r0 + m[1] * r1 + m[2] * r2 + m[3] * r3 + m[4] * r4 + m[5] * r5
+               for m in held.inverse_mass]
+        return _mv3(R, acc[:3]) + _mv3(R, acc[3:])
+
+    def advance(self, y, h, held, water, substeps=1, order=3):
+        """The state after a macro step h (s): ``substeps`` explicit Runge-Kutta
+        steps of the given order (``RUNGE_KUTTA``: 3 Kutta's, 4 the classical).
+
+        held: ``held_inputs`` (the crew's moments and the oars' loads, held
+        over the step), or a function of the time s in [0, h] returning them;
+        water: a function of the state (list of 12 floats) returning the water
+        force and moment (6 floats, global, about G), e.g. ``LinearisedWaterLoads``.
+        Returns the new state as a numpy array.
+        """
+        if order not in RUNGE_KUTTA:
+            raise ValueError(f"no Runge-Kutta method of order {order} (have {sorted(RUNGE_KUTTA)})")
+        a, b, c = RUNGE_KUTTA[order]
+        y = np.asarray(y, dtype=float).tolist()
+        n = max(int(substeps), 1)
+        dt = h / n
+        held_at = held if callable(held) else (lambda s: held)
+        for step in range(n):
+            s0 = step * dt
+            k = []
+            for i, row in enumerate(a):
+                yi = y
+                for aij, kj in zip(row, k):
+                    if aij:
+                        yi = [u + aij * dt * v for u, v in zip(yi, kj)]
+                acc = self._accelerations_held(yi, held_at(s0 + c[i] * dt), water(yi))
+                k.append(self._derivative_list(yi, acc))
+            for bi, ki in zip(b, k):
+                y = [u + bi * dt * v for u, v in zip(y, ki)]
+        return np.array(y)
+
+    @staticmethod
+    def _derivative_list(y, acc):
+        yaw, pitch = y[3], y[4]
+        cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+        wx, wy, wz = y[9], y[10], y[11]
+        phi_d = (cy * wx + sy * wy) / cp
+        return y[6:9] + [wz + sp * phi_d, -sy * wx + cy * wy, phi_d] + acc
 
     def derivative(self, y, G_dd, w_d):
         """dy/dt from the state and the accelerations."""

@@ -83,7 +83,7 @@ from __future__ import annotations
 import numpy as np
 
 from .hull_shape import HullShape, section_properties
-from .vectors import matvec, skew
+from .vectors import matvec, skew, stack3
 
 
 def ittc57_friction(reynolds):
@@ -179,8 +179,8 @@ class Hydrodynamics:
         f = (self.rho * self.g * self.dx) * area                        # (..., S)
         lift = f.sum(-1)
         zero = 0.0 * lift
-        force = np.stack([zero, zero, lift], -1)
-        moment = np.stack([(r_y * f).sum(-1), -(r_x * f).sum(-1), zero], -1)
+        force = stack3(zero, zero, lift)
+        moment = stack3((r_y * f).sum(-1), -(r_x * f).sum(-1), zero)
         return {"force": force, "moment": moment,
                 "volume": area @ self.dx,
                 "wetted_area": girth @ self.dx,
@@ -218,8 +218,8 @@ class Hydrodynamics:
             F_fin = F_fin + (-K_psi * yaw - C_psi * r) / self.fin_x
         zero = 0.0 * R_drag
         F_hull = -self.hull_lift_coefficient * np.abs(u) * v
-        f_boat = damp[..., :3] + np.stack([-R_drag, F_fin + F_hull, zero], -1)
-        m_boat = damp[..., 3:] + np.stack([-self.fin_z * F_fin, zero, self.fin_x * F_fin], -1)
+        f_boat = damp[..., :3] + stack3(-R_drag, F_fin + F_hull, zero)
+        m_boat = damp[..., 3:] + stack3(-self.fin_z * F_fin, zero, self.fin_x * F_fin)
         force = hs["force"] + matvec(rotation, f_boat)
         moment = hs["moment"] + matvec(rotation, m_boat)
         out = dict(hs)
@@ -264,53 +264,73 @@ class Hydrodynamics:
         J[1] += g
         J[3] += -self.fin_z * g
         J[5] += self.fin_x * g
-        return self.damping_global(rotation) - _rotate6(J, rotation)
+        return _rotate6(self.damping - J, rotation)
 
-    def hydrostatic_jacobian(self, position, yaw, pitch, roll):
+    def hydrostatic_jacobian(self, position, yaw, pitch, roll, rotation=None):
         """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
 
         Analytic, from one strip evaluation: a section's immersed area grows
         with its depth h at the rate of its waterline breadth (zero once the
         section is swamped, h > freeboard), and the section centres
-        r_s = R c_s move with pitch and roll (dR by central differences of R).
+        r_s = R c_s move with pitch and roll at dR/dtheta c_s, dR/dphi c_s.
         Units N/m, N/rad, N m/m, N m/rad. For a co-simulation unit that
         integrates the hull across a step with the water loads linearised
         about the communication point. Returns (jacobian, hydrostatics at the
-        pose, as ``hydrostatics`` returns them).
+        pose, as ``hydrostatics`` returns them). rotation: R at the pose, if known.
         """
-        from .hull import rotation_matrix
-        position = np.asarray(position, dtype=float)
-        R = rotation_matrix(yaw, pitch, roll)
-        depth, r_x, r_y = self.strips(position, R)
-        r = np.stack([r_x, r_y], -1)                                  # (S, 2) global x, y offsets
+        from .hull import rotation_derivatives, rotation_matrix
+        R = rotation_matrix(yaw, pitch, roll) if rotation is None else rotation
+        depth, r_x, r_y = self.strips(np.asarray(position, dtype=float), R)
         fb = self.shape.freeboard
         area, girth, breadth = section_properties(self.a_s, depth, fb)
         rg = self.rho * self.g * self.dx
-        f = rg * area
-        dA = np.where(depth < fb, breadth, 0.0)
-        e = 1e-6
+        f = rg * area                                   # strip buoyancy (N)
+        w = np.where(depth < fb, rg * breadth, 0.0)    # d f / d depth (N/m)
+        dr = self.centres @ np.swapaxes(rotation_derivatives(yaw, pitch, roll), -1, -2)  # (2, S, 3)
+        dh = np.empty((3, depth.size))                 # d depth / d(heave, pitch, roll)
+        dh[0] = -1.0
+        dh[1:] = -dr[:, :, 2]
         jac = np.zeros((6, 3))
-        for k in range(3):
-            if k == 0:
-                dr = np.zeros_like(r)
-                dh = -np.ones_like(depth)
-            else:
-                dR = ((rotation_matrix(yaw, pitch + e, roll) - rotation_matrix(yaw, pitch - e, roll))
-                      if k == 1 else
-                      (rotation_matrix(yaw, pitch, roll + e) - rotation_matrix(yaw, pitch, roll - e))) / (2 * e)
-                dr = self.centres @ dR.T
-                dh = -dr[:, 2]
-            df = rg * dA * dh
-            jac[2, k] = df.sum()
-            jac[3, k] = (dr[:, 1] * f + r[:, 1] * df).sum()
-            jac[4, k] = -(dr[:, 0] * f + r[:, 0] * df).sum()
+        jac[2] = dh @ w
+        jac[3] = dh @ (r_y * w)
+        jac[3, 1:] += dr[:, :, 1] @ f
+        jac[4] = -(dh @ (r_x * w))
+        jac[4, 1:] -= dr[:, :, 0] @ f
         fs = f.sum()
         hs = {"force": np.array([0.0, 0.0, fs]),
-              "moment": np.array([(r[:, 1] * f).sum(), -(r[:, 0] * f).sum(), 0.0]),
-              "volume": (area * self.dx).sum(), "wetted_area": (girth * self.dx).sum(),
-              "frontal_area": area.max(), "waterplane_area": (breadth * self.dx).sum()}
+              "moment": np.array([r_y @ f, -(r_x @ f), 0.0]),
+              "volume": area @ self.dx, "wetted_area": girth @ self.dx,
+              "frontal_area": area.max(), "waterplane_area": breadth @ self.dx}
         return jac, hs
 
+
+class LinearisedWaterLoads:
+    """The water loads expanded about the point p where they were evaluated:
+
+        F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
+
+    q = (heave, pitch, roll), nu = (G_dot, omega) (global), K the
+    hydrostatic stiffness (``hydrostatic_jacobian``), D the velocity damping
+    (``load_velocity_jacobian``). For a co-simulation unit that integrates
+    the hull across a step while the water loads are known at one point
+    only (docs/cosimulation.md). Called with a hull state (12 floats:
+    G, yaw, pitch, roll, G_dot, omega), returns 6 floats (force, moment;
+    global, about G). Plain floats: it runs at every integrator stage.
+    """
+
+    def __init__(self, loads, stiffness, damping, point):
+        self.loads = [float(v) for v in loads]
+        self.K = np.asarray(stiffness, dtype=float).reshape(6, 3).tolist()
+        self.D = np.asarray(damping, dtype=float).reshape(6, 6).tolist()
+        self.point = [float(v) for v in point]
+
+    def __call__(self, y):
+        p = self.point
+        a, b, c = y[2] - p[0], y[4] - p[1], y[5] - p[2]
+        u, v, w, x, s, z = [y[6 + i] - p[3 + i] for i in range(6)]
+        return [f + k[0] * a + k[1] * b + k[2] * c
+                - (d[0] * u + d[1] * v + d[2] * w + d[3] * x + d[4] * s + d[5] * z)
+                for f, k, d in zip(self.loads, self.K, self.D)]
 
 
 def _rotate6(M, rotation):

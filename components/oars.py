@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import stroke
-from .vectors import cross
+from .vectors import cross, stack3
 
 
 def drive_shape_coefficient(beta):
@@ -172,4 +172,4 @@ class Oars:
         """Crew balance -K_b phi - C_b phi_dot about the boat's X axis (N m, boat frame)."""
         K_b, C_b = self.balance
         m = -K_b * np.asarray(roll, dtype=float) - C_b * np.asarray(roll_rate, dtype=float)
-        return np.stack(np.broadcast_arrays(m, 0.0 * m, 0.0 * m), axis=-1)
+        return stack3(m, 0.0 * m, 0.0 * m)

@@ -4,12 +4,22 @@ from __future__ import annotations
 import numpy as np
 
 
+def stack3(a, b, c):
+    """(a, b, c) along a new last axis, broadcasting; a plain np.array for scalars
+    (np.stack costs several microseconds, which a single FMU instance feels)."""
+    if np.ndim(a) == 0 and np.ndim(b) == 0 and np.ndim(c) == 0:
+        return np.array([a, b, c], dtype=float)
+    return np.stack(np.broadcast_arrays(a, b, c), axis=-1)
+
+
 def cross(a, b):
     """a x b along the last axis, broadcasting."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    if a.ndim == 1 and b.ndim == 1:
+        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
@@ -24,4 +34,6 @@ def skew(v):
 
 def matvec(M, v):
     """M v for (..., 3, 3) M and (..., 3) v."""
+    if np.ndim(M) == 2 and np.ndim(v) == 1:
+        return np.dot(M, v)
     return np.einsum("...ij,...j->...i", M, v)

@@ -41,8 +41,10 @@ def angular_momentum_about_com(boat, t, y):
     return H_G - cross(S / M, P)                                       # about the centre of mass
 
 
-@pytest.mark.parametrize("path", [LW1X, M4])
-def test_free_system_conserves_momentum(path):
+# DOP853 tolerance per boat: with the LW1x at 1e-9 the adaptive steps alone
+# leave 1.2e-7 m in the centre of mass (the M4- at 1e-10 takes a minute)
+@pytest.mark.parametrize("path, rtol", [(LW1X, 1e-10), (M4, 1e-9)])
+def test_free_system_conserves_momentum(path, rtol):
     """Water, oar forces and gravity off: the centre of mass of hull plus crew
     moves uniformly while the rowers move; linear and angular momentum are
     conserved."""
@@ -53,7 +55,7 @@ def test_free_system_conserves_momentum(path):
     y0 = np.zeros(12)
     y0[6] = 4.0
     y0[9:12] = [0.02, -0.01, 0.03]
-    t, Y = integrate(system, y0, 1.2 * b.period, n=25)
+    t, Y = integrate(system, y0, 1.2 * b.period, n=25, rtol=rtol)
     P0, com0 = momenta(b, t[0], Y[0])
     H0 = angular_momentum_about_com(b, t[0], Y[0])
     M = b.hull.mass + b.rowers.mass()

@@ -4,7 +4,7 @@ across each macro step.
 State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
 (m/s, global) and omega (rad/s, global). Over a communication step
 [t, t + h] the FMU integrates its state with ``substeps`` classical RK4
-steps, holding its inputs at the values the master set (zero-order hold),
+steps (Hull.advance), holding its inputs at the values the master set (zero-order hold),
 except the water loads, which it linearises about the communication point:
 
     F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
@@ -16,8 +16,12 @@ p the point (q_p, nu_p) at which it evaluated them (an input too: under a
 Jacobi master it is the previous communication point)
 (``linearise_water`` = 0 holds them constant instead). The added-mass
 matrix is an input too: the hull adds it to its own 6 x 6 acceleration
-system (Hull.accelerations), so the added-mass force is treated implicitly
-inside this unit and no algebraic loop crosses FMUs. Held constant, the
+system, so the added-mass force is treated implicitly inside this unit and
+no algebraic loop crosses FMUs. The hull turns it to the boat frame at the
+step's start, where it turns with the hull across the step, as the
+Hydrodynamics unit's boat-frame matrix does; with the crew inputs held, the
+boat-frame system matrix is then constant over the step and is inverted once
+(Hull.held_inputs, Hull.advance). Held constant, the
 stiff hydrostatic and radiation terms make the explicit coupling unstable in
 pitch at 10 ms (docs/cosimulation.md).
 
@@ -46,6 +50,8 @@ import math
 import numpy as np
 
 from components import build as _build
+from components.hull import added_mass_to_boat
+from components.hydrodynamics import LinearisedWaterLoads
 from components.fmi.adapter import AXES, RowsimSlave
 from components.fmi.rowsim_hydro_fmu import AM_UNITS, DAMP_UNITS, STIFF_UNITS
 
@@ -69,6 +75,7 @@ class RowsimHull(RowsimSlave):
 
     def declare(self):
         self._parameter("substeps", 1)
+        self._parameter("integrator_order", 3)
         self._parameter("linearise_water", 1)
         self._parameter("input_interpolation", 0)
         self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
@@ -116,63 +123,48 @@ class RowsimHull(RowsimSlave):
         self.y = np.array([self.r[i] for i in self.i_init])
         self.u_prev = None
 
-    def _inputs(self):
-        r = self.r
-        g = lambda idx: np.array([r[i] for i in idx])
-        return (g(self.i_crew), g(self.i_wf), g(self.i_wm), g(self.i_am).reshape(6, 6))
-
-    @staticmethod
-    def _crew(u):
-        """Crew dict and oar force, moment from the crew-and-oar input vector u."""
+    def _crew(self, u):
+        """Held inputs of the hull from the crew-and-oar input values u (37 floats)."""
         crew = {"mass": u[0], "s": u[1:4], "s1": u[4:7], "s2": u[7:10],
-                "sxx": u[10:19].reshape(3, 3), "sxv": u[19:28].reshape(3, 3), "sxa": u[28:31]}
+                "sxx": np.reshape(u[10:19], (3, 3)), "sxv": np.reshape(u[19:28], (3, 3)),
+                "sxa": u[28:31]}
         return crew, u[31:34], u[34:37]
 
     def advance(self, t, h):
         if not self._built:
             self._refresh()
-        hull = self.component
-        u, wf, wm, A = self._inputs()
-        mode = int(self.params["input_interpolation"])
-        if self.u_prev is None or mode == 0:
-            du = np.zeros_like(u)
-        elif mode == 1:       # inputs at t: extrapolate along the last interval
-            du = (u - self.u_prev) / self.h_prev
-        else:                 # inputs at t + h: interpolate from the previous ones
-            du = (u - self.u_prev) / h
-            u = self.u_prev
-        u_start = u
-        w0 = np.concatenate([wf, wm])
-        y0 = self.y
-        if int(self.params["linearise_water"]):
-            K = np.array([self.r[i] for i in self.i_stiff]).reshape(6, 3)
-            D = np.array([self.r[i] for i in self.i_damp]).reshape(6, 6)
+        hull, r, p = self.component, self.r, self.params
+        u = [r[i] for i in self.i_crew]
+        if int(p["linearise_water"]):
+            K, D = [r[i] for i in self.i_stiff], [r[i] for i in self.i_damp]
         else:
-            K, D = np.zeros((6, 3)), np.zeros((6, 6))
-        p = np.array([self.r[i] for i in self.i_point])
-        q0, nu0 = p[:3], p[3:]
+            K, D = [0.0] * 18, [0.0] * 36
+        water = LinearisedWaterLoads([r[i] for i in self.i_wf + self.i_wm], K, D,
+                                     [r[i] for i in self.i_point])
+        # the added mass turns with the hull across the step
+        A_boat = added_mass_to_boat([r[i] for i in self.i_am], *self.y[3:6].tolist())
+        mode = int(p["input_interpolation"])
+        if self.u_prev is None or mode == 0:
+            held = hull.held_inputs(*self._crew(u), A_boat)
+        else:
+            u1, u0 = np.array(u), np.array(self.u_prev)
+            # 1: inputs at t, extrapolated along the last interval; 2: inputs at
+            # t + h, interpolated from the previous ones
+            du = (u1 - u0) / (self.h_prev if mode == 1 else h)
+            start = u1 if mode == 1 else u0
+            cache = {}
 
-        def f(y, s):
-            w = w0 + K @ (y[[2, 4, 5]] - q0) - D @ (y[6:12] - nu0)
-            crew, of, om = self._crew(u_start + s * du)
-            return hull.derivative(y, *hull.accelerations(y, crew, of, om, w[:3], w[3:], A))
-
-        n = max(int(self.params["substeps"]), 1)
-        dt = h / n
-        y = self.y
-        for k in range(n):
-            s0 = k * dt
-            k1 = f(y, s0)
-            k2 = f(y + 0.5 * dt * k1, s0 + 0.5 * dt)
-            k3 = f(y + 0.5 * dt * k2, s0 + 0.5 * dt)
-            k4 = f(y + dt * k3, s0 + dt)
-            y = y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            def held(s):
+                if s not in cache:
+                    cache[s] = hull.held_inputs(*self._crew(start + s * du), A_boat)
+                return cache[s]
+        y = hull.advance(self.y, h, held, water, p["substeps"], int(p["integrator_order"]))
         if not np.all(np.isfinite(y)) or abs(y[5]) >= 0.5 * math.pi:
             self.log(f"hull state left the physical range at t = {t + h:.4f} s "
                      f"(roll {y[5]:.3g} rad)")
             return False
         self.y = y
-        self.u_prev = np.array([self.r[i] for i in self.i_crew])
+        self.u_prev = u
         self.h_prev = h
         return True
 
@@ -187,10 +179,10 @@ class RowsimHull(RowsimSlave):
 
     def internal_state(self):
         return {"y": None if self.y is None else self.y.tolist(),
-                "u_prev": None if self.u_prev is None else self.u_prev.tolist(),
+                "u_prev": None if self.u_prev is None else list(self.u_prev),
                 "h_prev": getattr(self, "h_prev", None)}
 
     def set_internal_state(self, s):
         self.y = None if s["y"] is None else np.array(s["y"])
-        self.u_prev = None if s["u_prev"] is None else np.array(s["u_prev"])
+        self.u_prev = None if s["u_prev"] is None else list(s["u_prev"])
         self.h_prev = s["h_prev"]

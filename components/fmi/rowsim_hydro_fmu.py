@@ -73,16 +73,16 @@ class RowsimHydrodynamics(RowsimSlave):
         r = self.r
         pos = np.array([r[i] for i in self.i_pos])
         ang = [r[i] for i in self.i_ang]
-        R = rotation_matrix(*ang)
         vb = np.array([r[i] for i in self.i_v])
         wb = np.array([r[i] for i in self.i_w])
         hd = self.component
-        K, hs = hd.hydrostatic_jacobian(pos, *ang)
+        R = rotation_matrix(*ang)
+        K, hs = hd.hydrostatic_jacobian(pos, *ang, rotation=R)
         w = hd.loads(pos, R, vb, wb, hydrostatics=hs)
         A = hd.added_mass_global(R)
         D = hd.load_velocity_jacobian(vb, wb, hs, R)
-        point = np.concatenate([[pos[2], ang[1], ang[2]], R @ vb, R @ wb])
-        vals = np.concatenate([w["force"], w["moment"], np.ravel(A), np.ravel(D), np.ravel(K),
-                               point, [w["resistance"], w["wetted_area"]]])
-        for i, v in zip(self.out_vrs, vals.tolist()):
+        vals = (w["force"].tolist() + w["moment"].tolist() + A.ravel().tolist() + D.ravel().tolist()
+                + K.ravel().tolist() + [pos[2], ang[1], ang[2]] + (R @ vb).tolist() + (R @ wb).tolist()
+                + [float(w["resistance"]), float(w["wetted_area"])])
+        for i, v in zip(self.out_vrs, vals):
             r[i] = v
