@@ -69,6 +69,9 @@ def boat_system(boat: Boat, fmu_paths: dict, step=DEFAULT_STEP) -> ssp.System:
     from fmpy import read_model_description
     sc = boat.scenario
     flat = flatten(sc)
+    if flat.get("hydrodynamics.coefficients"):
+        # the file travels inside the SSP's Hydrodynamics FMU (export_ssp)
+        flat["hydrodynamics.coefficients"] = os.path.basename(flat["hydrodynamics.coefficients"])
     y0 = reference.initial_state(boat, sc["simulation"]["initial_speed"])
     flat.update({f"initial.{n}": float(v) for n, v in zip(HULL_STATE, y0)})
     n_oar = boat.oars.oarlock_position.shape[0]
@@ -103,20 +106,29 @@ def step_for(period, step):
 
 
 def export_ssp(boat: Boat, out, fmu_dir=None, step=DEFAULT_STEP):
-    """Write the boat's .ssp archive (FMUs built afresh unless ``fmu_dir`` has them)."""
-    tmp = None
+    """Write the boat's .ssp archive (FMUs built afresh unless ``fmu_dir`` has them).
+
+    The scenario's boundary-element coefficient file, if it names one, goes
+    into the archive's copy of the Hydrodynamics FMU (its resources folder),
+    and the parameter binds its base name, so the .ssp is self-contained.
+    """
+    tmp = tempfile.mkdtemp(prefix="rowsim-fmus-")
     try:
         if fmu_dir is None or not all(os.path.exists(os.path.join(fmu_dir, fmu_build.fmu_file_name(u)))
                                       for u in UNITS):
-            tmp = tempfile.mkdtemp(prefix="rowsim-fmus-")
             paths = fmu_build.build_all(tmp)
         else:
             paths = {u: os.path.join(fmu_dir, fmu_build.fmu_file_name(u)) for u in UNITS}
+        coefficients = boat.scenario["hydrodynamics"].get("coefficients")
+        if coefficients:
+            os.makedirs(os.path.join(tmp, "bundled"))
+            paths["Hydrodynamics"] = fmu_build.add_resource(
+                paths["Hydrodynamics"], coefficients,
+                os.path.join(tmp, "bundled", os.path.basename(paths["Hydrodynamics"])))
         system = boat_system(boat, paths, step)
         ssp.write(out, system, {c.source: paths[c.name] for c in system.components})
     finally:
-        if tmp:
-            shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)
     return out
 
 

@@ -5,6 +5,8 @@ module names), the whole ``components`` package it builds its unit from, and
 rowsim_parameters.json, the default values of its FMI parameters (the LW1x
 boat file, with the sweep-only rigging values of the M4- file); a boat
 file's values are bound to the parameters from outside (orchestrator/ssp.py).
+The Hydrodynamics FMU also carries the LW1x boundary-element coefficient
+file, its default; ``add_resource`` puts another into a copy of an FMU.
 pythonfmu 0.7.0 writes no units, so the build adds the SI unit of every real
 variable to modelDescription.xml (unit attributes and UnitDefinitions).
 """
@@ -47,7 +49,15 @@ def default_parameters():
     m4 = flatten(scenario.load(os.path.join(STUDIES, "m4_race.toml")))
     for k, v in m4.items():
         lw.setdefault(k, v)
+    if lw.get("hydrodynamics.coefficients"):
+        lw["hydrodynamics.coefficients"] = os.path.basename(lw["hydrodynamics.coefficients"])
     return lw
+
+
+def default_coefficient_file():
+    """The LW1x boundary-element coefficient file the Hydrodynamics FMU carries."""
+    from . import scenario
+    return scenario.load(os.path.join(STUDIES, "lw1x_race.toml"))["hydrodynamics"].get("coefficients")
 
 
 def _instance(module, cls, resources):
@@ -70,8 +80,11 @@ def build_all(out="fmus", units=None):
             module, cls, state = UNITS[unit]
             script = os.path.join(FMI_DIR, f"{module}.py")
             dest = os.path.join(out, fmu_file_name(unit))
+            files = [COMPONENTS, params]
+            if unit == "Hydrodynamics" and default_coefficient_file():
+                files.append(default_coefficient_file())
             with contextlib.redirect_stdout(io.StringIO()):
-                FmuBuilder.build_FMU(script, dest=dest, project_files=[COMPONENTS, params],
+                FmuBuilder.build_FMU(script, dest=dest, project_files=files,
                                      canGetAndSetFMUstate=state,
                                      canHandleVariableCommunicationStepSize=True)
             _add_units(dest, _instance(module, cls, tmp).units)
@@ -110,3 +123,14 @@ def validate(path):
     """fmpy's validator problems for one FMU (empty list: none)."""
     from fmpy.validation import validate_fmu
     return validate_fmu(path)
+
+
+def add_resource(fmu, file, out):
+    """Copy ``fmu`` to ``out`` with ``file`` added (or replaced) in its resources/ folder."""
+    arc = "resources/" + os.path.basename(file)
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            if item.filename != arc:
+                dst.writestr(item, src.read(item.filename))
+        dst.write(file, arc)
+    return out

@@ -8,6 +8,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from components.hull import rotation_matrix
 from conftest import LW1X, ROOT
 from orchestrator import cosim, metrics, reference, ssp
 
@@ -72,6 +73,35 @@ def test_ssp_describes_units_connections_and_values(lw1x_ssp, lw1x):
             assert os.path.exists(os.path.join(folder, c.source))
     finally:
         import shutil
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def test_ssp_carries_the_coefficient_file(tmp_path, fmu_dir, m4):
+    """An exported .ssp runs without the boat files: the boundary-element
+    coefficients travel inside its Hydrodynamics FMU, bound by base name."""
+    import shutil
+    from orchestrator import boat as boat_mod, scenario
+    from orchestrator.master import Execution
+    src = tmp_path / "boat"
+    src.mkdir()
+    for name in ("m4_race.toml", "m4_race.hydro.json"):
+        shutil.copy(os.path.join(ROOT, "studies", name), src / name)
+    b = boat_mod.build(scenario.load(str(src / "m4_race.toml")))
+    path = cosim.export_ssp(b, str(tmp_path / "m4.ssp"), fmu_dir=fmu_dir)
+    shutil.rmtree(src)                                   # the boat files are gone
+    system, folder = ssp.read(path)
+    try:
+        hd = system.component("Hydrodynamics")
+        assert hd.parameters["hydrodynamics.coefficients"] == ("String", "m4_race.hydro.json")
+        ex = Execution(system, folder, "jacobi", origin=path,
+                       observed=["Hydrodynamics.added_mass_33", "Hydrodynamics.added_mass_55"])
+        ex.initialize()
+        R = rotation_matrix(*[ex.value(f"Hull.{n}") for n in ("yaw", "pitch", "roll")])
+        A = m4.hydrodynamics.added_mass_global(R)        # the M4-'s own coefficients
+        assert ex.value("Hydrodynamics.added_mass_33") == pytest.approx(A[2, 2], rel=1e-12)
+        assert ex.value("Hydrodynamics.added_mass_55") == pytest.approx(A[4, 4], rel=1e-12)
+        ex.free()
+    finally:
         shutil.rmtree(folder, ignore_errors=True)
 
 

@@ -17,8 +17,16 @@ pitch, roll) (i = 1..6, j = 1..3), and the point they were evaluated at
 (point_heave, point_pitch, point_roll, point_velocity_*, point_angular_velocity_*;
 global velocities): under a Jacobi master the loads a unit reads belong to
 the previous communication point, so the hull expands about that point.
+
+Parameter hydrodynamics.coefficients names the boundary-element coefficient
+file (``rowsim hull``); a relative name is a file in the FMU's resources
+folder. The built FMU carries the LW1x file (its default); ``rowsim
+export-ssp`` puts the scenario's file into the SSP's copy of this FMU, so an
+.ssp runs on a machine without the boat files.
 """
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -63,6 +71,12 @@ class RowsimHydrodynamics(RowsimSlave):
         self.i_wet = self.real("wetted_area", "output", "m2", "wetted hull surface")
 
     def build(self, sc):
+        hd = sc["hydrodynamics"]
+        name = hd.get("coefficients")
+        if name and not os.path.isabs(name):
+            # a file the FMU carries (export-ssp bundles the boat's; the
+            # default build carries the LW1x file's)
+            hd["coefficients"] = os.path.join(self.resources or os.path.dirname(__file__), name)
         return _build.build_hydrodynamics(sc)
 
     def on_built(self):
