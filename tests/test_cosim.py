@@ -105,6 +105,41 @@ def test_ssp_carries_the_coefficient_file(tmp_path, fmu_dir, m4):
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def test_ssp_with_another_units_fmu(tmp_path, lw1x_ssp, lw1x):
+    """`--ssp` runs an SSP in which a unit is replaced by an FMU that is not
+    rowsim's: a sin^2 thrust pulse in place of the Oars unit. At the periodic
+    steady state the hull's resistance balances that FMU's mean thrust."""
+    import shutil
+    from pythonfmu.builder import FmuBuilder
+    fmu = FmuBuilder.build_FMU(os.path.join(ROOT, "tests", "fmus", "rowsim_test_sine_oars.py"),
+                               dest=str(tmp_path))
+    system, folder = ssp.read(lw1x_ssp)
+    try:
+        T, tau, peak = lw1x.period, lw1x.drive_time, 400.0
+        K_b, C_b = lw1x.oars.balance
+        oars = system.component("Oars")
+        oars.source = "resources/RowsimTestSineOars.fmu"
+        oars.parameters = {"period": ("Real", T), "drive_time": ("Real", tau),
+                           "peak_force": ("Real", peak), "balance_stiffness": ("Real", K_b),
+                           "balance_damping": ("Real", C_b)}
+        files = {c.source: os.path.join(folder, c.source) for c in system.components
+                 if c.name != "Oars"}
+        files[oars.source] = str(fmu)
+        replaced = str(tmp_path / "replaced.ssp")
+        ssp.write(replaced, system, files)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    r = _cli("simulate", LW1X, "--engine", "cosim", "--ssp", replaced)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    thrust = peak * tau / (2.0 * T)                      # the pulse's stroke mean, N
+    # sampled at the communication points (tau is not on the 10 ms grid)
+    assert out["mean_blade_thrust"] == pytest.approx(thrust, rel=1e-4)
+    # measured: resistance 81.65894 N against thrust 81.65880 N after 26 strokes
+    assert out["mean_resistance"] == pytest.approx(out["mean_blade_thrust"], rel=1e-3)
+    assert "Oars" in out["unit_wall_time"]
+
+
 def test_m4_ssp_connects_each_oar(m4_ssp):
     system, folder = ssp.read(m4_ssp)
     ends = {(k.end_element, k.end_connector) for k in system.connections}
