@@ -73,16 +73,6 @@ def _cross3(a, b):
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
-# explicit Runge-Kutta tableaux (a, b, c) by order: Kutta's third-order method
-# and the classical fourth-order one (Hairer, Norsett & Wanner 1993, Solving
-# Ordinary Differential Equations I, section II.1)
-RUNGE_KUTTA = {
-    3: ([[], [0.5], [-1.0, 2.0]], [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0], [0.0, 0.5, 1.0]),
-    4: ([[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]], [1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0],
-        [0.0, 0.5, 0.5, 1.0]),
-}
-
-
 class _Held:
     """A hull's held inputs in plain floats (see ``Hull.held_inputs``)."""
     __slots__ = ("mass", "vectors", "Jb", "inertia", "sxvT", "tr_sxv", "inverse_mass")
@@ -234,18 +224,17 @@ class Hull:
         """
         sxx = np.asarray(crew["sxx"], dtype=float)
         sxv = np.asarray(crew["sxv"], dtype=float)
-        s = np.asarray(crew["s"], dtype=float)
         M_tot = float(self.mass) + float(crew["mass"])
         Jb = (sxx[0, 0] + sxx[1, 1] + sxx[2, 2]) * _I3 - sxx
+        x, y, z = np.asarray(crew["s"], dtype=float).tolist()
         M = np.array(added_mass_boat, dtype=float)
         M[:3, :3] += M_tot * _I3
         M[3:, 3:] += self.inertia + Jb
-        x, y, z = s.tolist()          # -[s]x top right, +[s]x bottom left
-        for i, j, v in ((0, 4, z), (0, 5, -y), (1, 3, -z), (1, 5, x), (2, 3, y), (2, 4, -x)):
-            M[i, j] += v
-            M[j, i] += v
-        return _Held(M_tot, [np.asarray(crew[k], dtype=float).tolist()
-                             for k in ("s", "s1", "s2", "sxa")]
+        sx = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])    # [s]x
+        M[:3, 3:] -= sx
+        M[3:, :3] += sx
+        return _Held(M_tot, [[x, y, z]] + [np.asarray(crew[k], dtype=float).tolist()
+                                           for k in ("s1", "s2", "sxa")]
                      + [np.asarray(oar_force, dtype=float).tolist(),
                         np.asarray(oar_moment, dtype=float).tolist()],
                      Jb.tolist(), self.inertia.tolist(), sxv.T.tolist(),
@@ -290,7 +279,9 @@ class Hull:
 
     def advance(self, y, h, held, water, substeps=1, order=3):
         """The state after a macro step h (s): ``substeps`` explicit Runge-Kutta
-        steps of the given order (``RUNGE_KUTTA``: 3 Kutta's, 4 the classical).
+        steps of the given order, 3 (Kutta's) or 4 (the classical; Hairer,
+        Norsett & Wanner 1993, Solving Ordinary Differential Equations I,
+        section II.1).
 
         held: ``held_inputs`` (the crew's moments and the oars' loads, held
         over the step), or a function of the time s in [0, h] returning them;
@@ -298,25 +289,28 @@ class Hull:
         force and moment (6 floats, global, about G), e.g. ``LinearisedWaterLoads``.
         Returns the new state as a numpy array.
         """
-        if order not in RUNGE_KUTTA:
-            raise ValueError(f"no Runge-Kutta method of order {order} (have {sorted(RUNGE_KUTTA)})")
-        a, b, c = RUNGE_KUTTA[order]
+        if order not in (3, 4):
+            raise ValueError(f"no Runge-Kutta method of order {order} (3 or 4)")
         y = np.asarray(y, dtype=float).tolist()
         n = max(int(substeps), 1)
         dt = h / n
         held_at = held if callable(held) else (lambda s: held)
+
+        def f(y, s):
+            return self._derivative_list(y, self._accelerations_held(y, held_at(s), water(y)))
+
         for step in range(n):
-            s0 = step * dt
-            k = []
-            for i, row in enumerate(a):
-                yi = y
-                for aij, kj in zip(row, k):
-                    if aij:
-                        yi = [u + aij * dt * v for u, v in zip(yi, kj)]
-                acc = self._accelerations_held(yi, held_at(s0 + c[i] * dt), water(yi))
-                k.append(self._derivative_list(yi, acc))
-            for bi, ki in zip(b, k):
-                y = [u + bi * dt * v for u, v in zip(y, ki)]
+            s = step * dt
+            k1 = f(y, s)
+            k2 = f([a + 0.5 * dt * b for a, b in zip(y, k1)], s + 0.5 * dt)
+            if order == 3:
+                k3 = f([a + dt * (2.0 * c - b) for a, b, c in zip(y, k1, k2)], s + dt)
+                y = [a + dt / 6.0 * (b + 4.0 * c + d) for a, b, c, d in zip(y, k1, k2, k3)]
+            else:
+                k3 = f([a + 0.5 * dt * b for a, b in zip(y, k2)], s + 0.5 * dt)
+                k4 = f([a + dt * b for a, b in zip(y, k3)], s + dt)
+                y = [a + dt / 6.0 * (b + 2.0 * (c + d) + e)
+                     for a, b, c, d, e in zip(y, k1, k2, k3, k4)]
         return np.array(y)
 
     @staticmethod

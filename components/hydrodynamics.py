@@ -130,6 +130,7 @@ class Hydrodynamics:
         self.x_s, self.dx = shape.station_x()
         self.a_s = shape.station_radius(self.x_s)
         self.centres = np.stack([self.x_s, 0.0 * self.x_s, shape.centre_z + 0.0 * self.x_s], -1)
+        self._x_moments = np.stack([self.dx, self.x_s * self.dx, self.x_s ** 2 * self.dx])  # sum x^k . dx
         if coefficients is not None:
             freqs, A, B = coefficients
             self.radiation_source = "boundary-element"
@@ -267,41 +268,52 @@ class Hydrodynamics:
         return _rotate6(self.damping - J, rotation)
 
     def hydrostatic_jacobian(self, position, yaw, pitch, roll, rotation=None):
-        """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3).
+        """d(buoyancy force, moment about G; global) / d(heave, pitch, roll), (6, 3),
+        for one pose.
 
         Analytic, from one strip evaluation: a section's immersed area grows
         with its depth h at the rate of its waterline breadth (zero once the
         section is swamped, h > freeboard), and the section centres
         r_s = R c_s move with pitch and roll at dR/dtheta c_s, dR/dphi c_s.
-        Units N/m, N/rad, N m/m, N m/rad. For a co-simulation unit that
-        integrates the hull across a step with the water loads linearised
-        about the communication point. Returns (jacobian, hydrostatics at the
-        pose, as ``hydrostatics`` returns them). rotation: R at the pose, if known.
+        The centres c_s = (x_s, 0, z_c) lie on a line, so every offset and
+        depth is linear in x_s and the strip sums reduce to the moments
+        sum x^k A dx and sum x^k b dx (k = 0, 1, 2) of the immersed areas A
+        and the live waterline breadths b. Units N/m, N/rad, N m/m, N m/rad.
+        For a co-simulation unit that integrates the hull across a step with
+        the water loads linearised about the communication point. Returns
+        (jacobian, hydrostatics at the pose, as ``hydrostatics`` returns them;
+        tests/test_hull.py checks both against finite differences and
+        ``hydrostatics``). rotation: R at the pose, if known.
         """
         from .hull import rotation_derivatives, rotation_matrix
-        R = rotation_matrix(yaw, pitch, roll) if rotation is None else rotation
-        depth, r_x, r_y = self.strips(np.asarray(position, dtype=float), R)
-        fb = self.shape.freeboard
+        R = (rotation_matrix(yaw, pitch, roll) if rotation is None else np.asarray(rotation)).tolist()
+        dRs = rotation_derivatives(yaw, pitch, roll).tolist()
+        x, zc, fb = self.x_s, self.shape.centre_z, self.shape.freeboard
+        depth = -(float(position[2]) + R[2][2] * zc) - R[2][0] * x
         area, girth, breadth = section_properties(self.a_s, depth, fb)
-        rg = self.rho * self.g * self.dx
-        f = rg * area                                   # strip buoyancy (N)
-        w = np.where(depth < fb, rg * breadth, 0.0)    # d f / d depth (N/m)
-        dr = self.centres @ np.swapaxes(rotation_derivatives(yaw, pitch, roll), -1, -2)  # (2, S, 3)
-        dh = np.empty((3, depth.size))                 # d depth / d(heave, pitch, roll)
-        dh[0] = -1.0
-        dh[1:] = -dr[:, :, 2]
-        jac = np.zeros((6, 3))
-        jac[2] = dh @ w
-        jac[3] = dh @ (r_y * w)
-        jac[3, 1:] += dr[:, :, 1] @ f
-        jac[4] = -(dh @ (r_x * w))
-        jac[4, 1:] -= dr[:, :, 0] @ f
-        fs = f.sum()
-        hs = {"force": np.array([0.0, 0.0, fs]),
-              "moment": np.array([r_y @ f, -(r_x @ f), 0.0]),
-              "volume": area @ self.dx, "wetted_area": girth @ self.dx,
+        A0, A1 = (self._x_moments[:2] @ area).tolist()
+        W0, W1, W2 = (self._x_moments @ np.where(depth < fb, breadth, 0.0)).tolist()
+        rg = self.rho * self.g
+        F0, F1 = rg * A0, rg * A1                       # sum f, sum x f (strip buoyancy f)
+        # offsets r_i = R[i][0] x + R[i][2] z_c; depth = -(heave + r_z)
+        gx, dx_, gy, dy_ = R[0][2] * zc, R[0][0], R[1][2] * zc, R[1][0]
+        jac = [[0.0] * 3 for _ in range(6)]
+        for q, dR in enumerate([None] + dRs):
+            if dR is None:                             # heave: depth moves, centres stay
+                al, be, ex, fx, ey, fy = -1.0, 0.0, 0.0, 0.0, 0.0, 0.0
+            else:                                      # d depth, d r_x, d r_y = e + f x
+                al, be = -dR[2][2] * zc, -dR[2][0]
+                ex, fx, ey, fy = dR[0][2] * zc, dR[0][0], dR[1][2] * zc, dR[1][0]
+            jac[2][q] = rg * (al * W0 + be * W1)
+            jac[3][q] = ey * F0 + fy * F1 + rg * (gy * al * W0 + (gy * be + dy_ * al) * W1
+                                                  + dy_ * be * W2)
+            jac[4][q] = -(ex * F0 + fx * F1 + rg * (gx * al * W0 + (gx * be + dx_ * al) * W1
+                                                    + dx_ * be * W2))
+        hs = {"force": np.array([0.0, 0.0, F0]),
+              "moment": np.array([gy * F0 + dy_ * F1, -(gx * F0 + dx_ * F1), 0.0]),
+              "volume": A0, "wetted_area": girth @ self.dx,
               "frontal_area": area.max(), "waterplane_area": breadth @ self.dx}
-        return jac, hs
+        return np.array(jac), hs
 
 
 class LinearisedWaterLoads:
@@ -320,8 +332,10 @@ class LinearisedWaterLoads:
 
     def __init__(self, loads, stiffness, damping, point):
         self.loads = [float(v) for v in loads]
-        self.K = np.asarray(stiffness, dtype=float).reshape(6, 3).tolist()
-        self.D = np.asarray(damping, dtype=float).reshape(6, 6).tolist()
+        K = np.ravel(stiffness).tolist()
+        D = np.ravel(damping).tolist()
+        self.K = [K[3 * i:3 * i + 3] for i in range(6)]
+        self.D = [D[6 * i:6 * i + 6] for i in range(6)]
         self.point = [float(v) for v in point]
 
     def __call__(self, y):
