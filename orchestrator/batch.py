@@ -35,6 +35,10 @@ class BatchResult:
     energy_ratio: np.ndarray
     stroke_speeds: np.ndarray          # (n, strokes) stroke-mean surge velocities
     failure: list                      # None or a reason per sample
+    # eta's denominator term by term, (n, 3) each: rms of G_dot_i - V_i (global
+    # X, Y, Z) and rms of r_gi omega_i (boat frame), as metrics.performance gives them
+    rms_translational_velocity: np.ndarray = None
+    rms_rotational_velocity: np.ndarray = None
 
     @property
     def ok(self):
@@ -196,7 +200,8 @@ class BatchEngine:
         eta = V_X / (trans.sum(axis=1) + rot.sum(axis=1))
         ok = np.array([f is None for f in failure])
         return BatchResult(np.where(ok, V_X, np.nan), np.where(ok, eta, np.nan),
-                           np.array(speeds).T, failure)
+                           np.array(speeds).T, failure,
+                           np.where(ok[:, None], trans, np.nan), np.where(ok[:, None], rot, np.nan))
 
     def _stroke(self, y, k, steps, failure, moments):
         """One stroke of N RK4 steps; records divergence; accumulates window moments."""

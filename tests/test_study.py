@@ -73,6 +73,27 @@ def test_batched_engine_agrees_with_the_reference(capsys):
     assert r.energy_ratio[0] == pytest.approx(ref["energy_ratio"], rel=2e-3)
 
 
+def test_batched_engine_agrees_with_the_reference_for_the_four(capsys):
+    """The M4- (boundary-element coefficients), term by term of eta's denominator.
+
+    Unlike the single, the sweep four sways, yaws and rolls; those terms are
+    under 2 % of the denominator, so eta alone would hide a large error in
+    them. Measured (100 steps a stroke): V_X 3e-6, eta 2e-6, each term
+    within 1.1e-4 (sway, from the engines' different window placement).
+    """
+    sc = scenario.load(M4)
+    r = batch.BatchEngine(sc, {}, steps_per_stroke=100, transient_strokes=12).run()
+    assert r.failure == [None]
+    assert main(["simulate", M4, "--json"]) == 0
+    ref = json.loads(capsys.readouterr().out)
+    assert r.mean_surge_velocity[0] == pytest.approx(ref["mean_surge_velocity"], rel=1e-4)
+    assert r.energy_ratio[0] == pytest.approx(ref["energy_ratio"], rel=2e-4)
+    trans, rot = ref["rms_translational_velocity"], ref["rms_rotational_velocity"]
+    assert min(trans[1], rot[0], rot[2]) > 5e-4          # the lateral motion is there
+    assert r.rms_translational_velocity[0] == pytest.approx(trans, rel=2e-3)
+    assert r.rms_rotational_velocity[0] == pytest.approx(rot, rel=2e-3)
+
+
 def test_study_runs_stores_and_resumes(tmp_path, capsys):
     path = small_study(tmp_path)
     out = tmp_path / "out"
