@@ -222,23 +222,27 @@ class Hull:
         system's matrix is Rb M_b Rb^T (Rb = diag(R, R)), so M_b (Rb^T acc)
         = Rb^T rhs solves the same equations. Vectors become Python floats.
         """
-        sxx = np.asarray(crew["sxx"], dtype=float)
-        sxv = np.asarray(crew["sxv"], dtype=float)
+        sxx = np.asarray(crew["sxx"], dtype=float).tolist()
+        sxv = np.asarray(crew["sxv"], dtype=float).tolist()
         M_tot = float(self.mass) + float(crew["mass"])
-        Jb = (sxx[0, 0] + sxx[1, 1] + sxx[2, 2]) * _I3 - sxx
+        tr = sxx[0][0] + sxx[1][1] + sxx[2][2]
+        Jb = [[(tr if i == j else 0.0) - sxx[i][j] for j in range(3)] for i in range(3)]
+        I = self.inertia.tolist()
         x, y, z = np.asarray(crew["s"], dtype=float).tolist()
-        M = np.array(added_mass_boat, dtype=float)
-        M[:3, :3] += M_tot * _I3
-        M[3:, 3:] += self.inertia + Jb
-        sx = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])    # [s]x
-        M[:3, 3:] -= sx
-        M[3:, :3] += sx
+        M = np.asarray(added_mass_boat, dtype=float).reshape(6, 6).tolist()
+        sx = ((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0))          # [s]x
+        for i in range(3):
+            M[i][i] += M_tot
+            for j in range(3):
+                M[i][3 + j] -= sx[i][j]
+                M[3 + i][j] += sx[i][j]
+                M[3 + i][3 + j] += I[i][j] + Jb[i][j]
         return _Held(M_tot, [[x, y, z]] + [np.asarray(crew[k], dtype=float).tolist()
                                            for k in ("s1", "s2", "sxa")]
                      + [np.asarray(oar_force, dtype=float).tolist(),
                         np.asarray(oar_moment, dtype=float).tolist()],
-                     Jb.tolist(), self.inertia.tolist(), sxv.T.tolist(),
-                     float(sxv[0, 0] + sxv[1, 1] + sxv[2, 2]), np.linalg.inv(M).tolist())
+                     Jb, I, [list(c) for c in zip(*sxv)],
+                     sxv[0][0] + sxv[1][1] + sxv[2][2], np.linalg.inv(M).tolist())
 
     def _accelerations_held(self, y, held, water):
         """[G'' (3), omega' (3)], global, for one state y (12 floats) with held
@@ -255,27 +259,50 @@ class Hull:
 
         then acc_b = M_b^-1 rhs_b and G'' = R acc_b[:3], omega' = R acc_b[3:].
         """
-        R = _rotation_lists(y[3], y[4], y[5])
-        wb = _mvT(R, y[9:12])
-        s, s1, s2, sxa, F_oar, M_oar = held.vectors
+        # written out in floats: this runs at every integrator stage of the FMU
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_lists(y[3], y[4], y[5])
+        wx, wy, wz = y[9], y[10], y[11]
+        p = r00 * wx + r10 * wy + r20 * wz              # w_b = R^T w
+        q = r01 * wx + r11 * wy + r21 * wz
+        r = r02 * wx + r12 * wy + r22 * wz
+        (sx, sy, sz), s1, s2, sxa, F_oar, M_oar = held.vectors
         g = self.g_vec[2]
-        gb = [R[2][0] * g, R[2][1] * g, R[2][2] * g]     # R^T (0, 0, g)
-        Fw = _mvT(R, water[0:3])
-        Mw = _mvT(R, water[3:6])
-        a = _cross3(wb, _cross3(wb, s))
-        b = _cross3(wb, s1)
-        c = _cross3(wb, _mv3(held.Jb, wb))
-        d = _mv3(held.sxvT, wb)
-        e = _cross3(wb, _mv3(held.inertia, wb))
-        sg = _cross3(s, gb)
-        M_tot, tr = held.mass, held.tr_sxv
-        rhs = ([M_tot * gb[i] + Fw[i] + F_oar[i] - a[i] - 2.0 * b[i] - s2[i] for i in range(3)]
-               + [sg[i] + Mw[i] + M_oar[i] - e[i] - c[i] - 2.0 * (wb[i] * tr - d[i]) - sxa[i]
-                  for i in range(3)])
-        r0, r1, r2, r3, r4, r5 = rhs
-        acc = [m[0] * r0 + m[1] * r1 + m[2] * r2 + m[3] * r3 + m[4] * r4 + m[5] * r5
-               for m in held.inverse_mass]
-        return _mv3(R, acc[:3]) + _mv3(R, acc[3:])
+        gx, gy, gz = r20 * g, r21 * g, r22 * g          # g_b = R^T (0, 0, g)
+        fx, fy, fz, mx, my, mz = water
+        Fw = (r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
+              r02 * fx + r12 * fy + r22 * fz)
+        Mw = (r00 * mx + r10 * my + r20 * mz, r01 * mx + r11 * my + r21 * mz,
+              r02 * mx + r12 * my + r22 * mz)
+        # w_b x (w_b x s) + 2 w_b x s1
+        ax, ay, az = q * sz - r * sy, r * sx - p * sz, p * sy - q * sx
+        a = (q * az - r * ay + 2.0 * (q * s1[2] - r * s1[1]),
+             r * ax - p * az + 2.0 * (r * s1[0] - p * s1[2]),
+             p * ay - q * ax + 2.0 * (p * s1[1] - q * s1[0]))
+        J, I, C = held.Jb, held.inertia, held.sxvT
+        jx = J[0][0] * p + J[0][1] * q + J[0][2] * r     # J_b w_b
+        jy = J[1][0] * p + J[1][1] * q + J[1][2] * r
+        jz = J[2][0] * p + J[2][1] * q + J[2][2] * r
+        ix = I[0][0] * p + I[0][1] * q + I[0][2] * r     # I_G w_b
+        iy = I[1][0] * p + I[1][1] * q + I[1][2] * r
+        iz = I[2][0] * p + I[2][1] * q + I[2][2] * r
+        tr = held.tr_sxv
+        # w_b x (J_b w_b) + w_b x (I_G w_b) + 2 (w_b tr(sxv) - sxv^T w_b)
+        m = (q * (jz + iz) - r * (jy + iy) + 2.0 * (p * tr - (C[0][0] * p + C[0][1] * q + C[0][2] * r)),
+             r * (jx + ix) - p * (jz + iz) + 2.0 * (q * tr - (C[1][0] * p + C[1][1] * q + C[1][2] * r)),
+             p * (jy + iy) - q * (jx + ix) + 2.0 * (r * tr - (C[2][0] * p + C[2][1] * q + C[2][2] * r)))
+        M_tot = held.mass
+        sg = (sy * gz - sz * gy, sz * gx - sx * gz, sx * gy - sy * gx)     # s x g_b
+        rhs = [M_tot * gx + Fw[0] + F_oar[0] - a[0] - s2[0],
+               M_tot * gy + Fw[1] + F_oar[1] - a[1] - s2[1],
+               M_tot * gz + Fw[2] + F_oar[2] - a[2] - s2[2],
+               sg[0] + Mw[0] + M_oar[0] - m[0] - sxa[0],
+               sg[1] + Mw[1] + M_oar[1] - m[1] - sxa[1],
+               sg[2] + Mw[2] + M_oar[2] - m[2] - sxa[2]]
+        b0, b1, b2, b3, b4, b5 = rhs
+        u, v, w, x, s, z = [k[0] * b0 + k[1] * b1 + k[2] * b2 + k[3] * b3 + k[4] * b4 + k[5] * b5
+                            for k in held.inverse_mass]
+        return [r00 * u + r01 * v + r02 * w, r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w,
+                r00 * x + r01 * s + r02 * z, r10 * x + r11 * s + r12 * z, r20 * x + r21 * s + r22 * z]
 
     def advance(self, y, h, held, water, substeps=1, order=3):
         """The state after a macro step h (s): ``substeps`` explicit Runge-Kutta

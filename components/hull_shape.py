@@ -63,11 +63,11 @@ def section_properties(a, h, freeboard):
     submerged = np.minimum(h, 0.0)
     d = np.maximum(a + submerged, 0.0)                  # immersion of the circular part
     half_b = np.sqrt(np.maximum(d * (2.0 * a - d), 0.0))
-    angle = np.arccos(np.clip(-submerged / a, -1.0, 1.0))   # (a - d) / a, a > 0 at every station
+    arc = a * np.arccos(np.clip(-submerged / a, -1.0, 1.0))  # a angle; (a - d) / a, a > 0 everywhere
     wall = h - submerged                                 # max(h, 0): height up the vertical sides
-    area = a * (a * angle + 2.0 * wall) - (a - d) * half_b
-    girth = 2.0 * (a * angle + wall)
-    return area, girth, 2.0 * half_b
+    half_girth = arc + wall
+    area = a * (half_girth + wall) - (a - d) * half_b
+    return area, 2.0 * half_girth, 2.0 * half_b
 
 
 def section_area_integral(a, h, freeboard):

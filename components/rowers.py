@@ -261,20 +261,21 @@ class Rowers:
         """Crew aggregates at time t (s), time derivatives, boat frame.
 
         exact=False interpolates a periodic table of the exact jets (built once,
-        2048 points a stroke); exact=True evaluates the jets directly.
+        2048 points a stroke, already in time derivatives); exact=True
+        evaluates the jets directly.
         """
         T = self.period
         phase = stroke.phase_time(t, T) / T
         if exact or self.cadence.ndim > 0:
-            p = self.phase_moments(phase)
-        else:
-            p = self._interpolate(phase)
-        return scale_to_time(p, T, self.mass())
+            return scale_to_time(self.phase_moments(phase), T, self.mass())
+        return self._interpolate(phase)
 
     def _interpolate(self, phase):
+        """``moments`` from the periodic table at stroke phase(s) ``phase`` (scalar cadence)."""
         if self._table is None:
             grid = np.linspace(0.0, 1.0, 2049)
-            p = self.phase_moments(grid[:-1])
+            p = scale_to_time(self.phase_moments(grid[:-1]), self.period, self.mass())
+            self._mass = p.pop("mass")
             self._keys = [(k, p[k].shape[1:], int(np.prod(p[k].shape[1:]))) for k in p]
             flat = np.concatenate([p[k].reshape(len(grid) - 1, -1) for k in p], axis=1)
             flat = np.vstack([flat, flat[:1]])
@@ -289,7 +290,7 @@ class Rowers:
             row = ((c[0, j] * d + c[1, j]) * d + c[2, j]) * d + c[3, j]
         else:
             row = self._table(phase)
-        out, i = {}, 0
+        out, i = {"mass": self._mass}, 0
         lead = row.shape[:-1]
         for k, shape, n in self._keys:
             out[k] = row[..., i:i + n].reshape(lead + shape)

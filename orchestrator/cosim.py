@@ -23,7 +23,7 @@ from components.fmi.adapter import AXES, flatten
 from components.hull import rotation_matrix
 from . import fmu_build, metrics, reference, ssp
 from .boat import Boat
-from .master import Execution
+from .master import Execution, TimeSeries
 
 UNITS = ("Rowers", "Oars", "Hull", "Hydrodynamics")   # Gauss-Seidel order
 PAIRS = [a + b for a in AXES for b in AXES]
@@ -159,7 +159,7 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
         ex = Execution(system, folder, master, origin=ssp_path, overrides=overrides,
                        observed=OBSERVED)
         try:
-            obs = _Recorder(OBSERVED)
+            obs = TimeSeries(OBSERVED)
             ex.observers.append(obs)
             ex.initialize()
             speeds, k, steady_at = [], 0, None
@@ -198,20 +198,6 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
                 "wall_time": time.perf_counter() - wall}
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-
-
-class _Recorder:
-    """Observer keeping every communication point's observed values in arrays."""
-
-    def __init__(self, names):
-        self.names = list(names)
-        self.rows = []
-
-    def observe(self, ex, t):
-        self.rows.append([ex.value(n) for n in self.names])
-
-    def array(self):
-        return np.array(self.rows)
 
 
 def sampled_performance(obs, i1, i2, h, radii):

@@ -217,10 +217,17 @@ class TimeSeries:
         self.names = list(names)
         self.t = []
         self.rows = []
+        self._sources = None
 
     def observe(self, ex, t):
+        if self._sources is None:         # where each name's value lies, found once
+            self._sources = [ex.source(n) for n in self.names]
         self.t.append(t)
-        self.rows.append([ex.value(n) for n in self.names])
+        self.rows.append([float(buf[i]) for buf, i in self._sources])
+
+    def array(self):
+        """The recorded values, (communication points, names)."""
+        return np.array(self.rows)
 
 
 class LastValue:
@@ -330,9 +337,14 @@ class Execution:
 
     # ----------------------------------------------------------- per step
     def value(self, name):
+        buf, i = self.source(name)
+        return float(buf[i])
+
+    def source(self, name):
+        """(buffer, index): where the value of ``unit.variable`` lies after each step."""
         unit, _, vname = name.partition(".")
         t, i = self.pos[(unit, vname)]
-        return float(self.buffers[unit][t][i])
+        return self.buffers[unit][t], i
 
     def get_outputs(self, u):
         s = self.slaves[u]

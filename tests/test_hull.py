@@ -37,7 +37,8 @@ def test_single_phase_crew_table_matches_spline(lw1x):
         ph = (t % r.period) / r.period
         a = r._interpolate(ph)
         b = r._interpolate(np.array([ph]))
-        for k in a:
+        assert a["mass"] == b["mass"]
+        for k in set(a) - {"mass"}:
             assert np.allclose(a[k], b[k][0], rtol=1e-12, atol=1e-10), k
 
 
@@ -56,3 +57,11 @@ def test_hydrostatic_jacobian_matches_finite_differences(m4):
     h0 = hd.hydrostatics(pos, rotation_matrix(*ang))
     for k in h0:
         assert np.allclose(hs[k], h0[k], rtol=1e-14, atol=0)
+
+
+def test_cross_matches_numpy_for_every_shape():
+    from components.vectors import cross
+    rng = np.random.default_rng(1)
+    for sa, sb in [((3,), (3,)), ((2, 3), (2, 3)), ((500, 3), (3,)), ((50, 1, 3), (4, 3))]:
+        a, b = rng.normal(size=sa), rng.normal(size=sb)
+        assert np.allclose(cross(a, b), np.cross(a, b), rtol=1e-14, atol=1e-14)

@@ -133,6 +133,8 @@ class RowsimSlave(Fmi2Slave):
         self.params = {}       # parameter name -> value (all types)
         self._fast_in = {}     # value reference -> local index, inputs
         self._fast_out = {}    # value reference -> local index, outputs
+        self._get_vrs = self._set_vrs = None   # the last batch's value references
+        self._get_idx = self._set_idx = None
         self.time = 0.0
         self.physics_time = 0.0
         self._dirty = True
@@ -235,19 +237,24 @@ class RowsimSlave(Fmi2Slave):
     def get_real(self, vrs):
         if self._dirty or not self._built:
             self._refresh()
-        fast, r = self._fast_out, self.r
-        try:
-            return [r[fast[vr]] for vr in vrs]
-        except KeyError:
-            return super().get_real(vrs)
+        r = self.r
+        if vrs != self._get_vrs:            # a master repeats the same batch every step
+            try:
+                self._get_idx = [self._fast_out[vr] for vr in vrs]
+            except KeyError:
+                return super().get_real(vrs)
+            self._get_vrs = list(vrs)
+        return [r[i] for i in self._get_idx]
 
     def set_real(self, vrs, values):
-        fast, r = self._fast_in, self.r
-        try:
-            idx = [fast[vr] for vr in vrs]
-        except KeyError:
-            return super().set_real(vrs, values)
-        for i, v in zip(idx, values):
+        r = self.r
+        if vrs != self._set_vrs:
+            try:
+                self._set_idx = [self._fast_in[vr] for vr in vrs]
+            except KeyError:
+                return super().set_real(vrs, values)
+            self._set_vrs = list(vrs)
+        for i, v in zip(self._set_idx, values):
             r[i] = v
         self._dirty = True
 

@@ -126,7 +126,7 @@ class RowsimHull(RowsimSlave):
     def _crew(self, u):
         """Held inputs of the hull from the crew-and-oar input values u (37 floats)."""
         crew = {"mass": u[0], "s": u[1:4], "s1": u[4:7], "s2": u[7:10],
-                "sxx": np.reshape(u[10:19], (3, 3)), "sxv": np.reshape(u[19:28], (3, 3)),
+                "sxx": [u[10:13], u[13:16], u[16:19]], "sxv": [u[19:22], u[22:25], u[25:28]],
                 "sxa": u[28:31]}
         return crew, u[31:34], u[34:37]
 
