@@ -30,6 +30,8 @@ import numpy as np
 
 from .ssp import InputError, System
 
+FMI2_TRUE, FMI2_WARNING = 1, 1       # fmi2True; fmi2Warning, the worst status that is not a failure
+
 TYPES = ("Real", "Integer", "Boolean", "String")
 
 
@@ -71,6 +73,7 @@ class Slave:
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
+        self.do_step_fn = self.fmu._functions["fmi2DoStep"]   # unwrapped, see _Batch
         self.can_state = bool(md.coSimulation.canGetAndSetFMUstate)
         self.call_time = 0.0
         self.calls = 0
@@ -112,19 +115,25 @@ class _Batch:
         self.vr = (ctypes.c_uint * self.n)(*vrs)
         self.values = (ctype * self.n)()
         self.view = np.ctypeslib.as_array(self.values) if self.n else np.zeros(0)
-        f = slave.fmu
-        self.get_fn = {"Real": f.fmi2GetReal, "Integer": f.fmi2GetInteger,
-                       "Boolean": f.fmi2GetBoolean}[typ]
-        self.set_fn = {"Real": f.fmi2SetReal, "Integer": f.fmi2SetInteger,
-                       "Boolean": f.fmi2SetBoolean}[typ]
+        # the shared library's functions themselves (fmpy's wrappers add a
+        # Python call per FMI call); the status is checked here as fmpy does
+        self.get_name, self.set_name = f"fmi2Get{typ}", f"fmi2Set{typ}"
+        self.get_fn = slave.fmu._functions[self.get_name]
+        self.set_fn = slave.fmu._functions[self.set_name]
 
     def get(self):
         """Fill ``view`` (the unit's output buffer of this type) in place."""
-        self.get_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+        status = self.get_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+        if status > FMI2_WARNING:
+            from fmpy.fmi1 import FMICallException
+            raise FMICallException(function=self.get_name, status=status)
 
     def set(self):
         """Send ``view`` (filled by the caller) to the unit."""
-        self.set_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+        status = self.set_fn(self.slave.fmu.component, self.vr, self.n, self.values)
+        if status > FMI2_WARNING:
+            from fmpy.fmi1 import FMICallException
+            raise FMICallException(function=self.set_name, status=status)
 
 
 class Jacobi:
@@ -366,14 +375,12 @@ class Execution:
             s.calls += 1
 
     def do_step(self, u, t, h):
-        from fmpy.fmi1 import FMICallException
         s = self.slaves[u]
         start = time.perf_counter()
-        try:
-            s.fmu.doStep(t, h)
-        except FMICallException as exc:
+        status = s.do_step_fn(s.fmu.component, t, h, FMI2_TRUE)
+        if status > FMI2_WARNING:
             label = ["ok", "warning", "discard", "error", "fatal", "pending"]
-            raise StepFailed(u, t, label[exc.status] if 0 <= exc.status < 6 else exc.status) from None
+            raise StepFailed(u, t, label[status] if 0 <= status < 6 else status)
         s.call_time += time.perf_counter() - start
         s.calls += 1
 

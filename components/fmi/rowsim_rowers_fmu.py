@@ -43,8 +43,8 @@ class RowsimRowers(RowsimSlave):
         self.n_oar = self.component.n_oarlocks
         if self.n_oar > MAX_OARLOCKS:
             raise ValueError(f"{self.n_oar} oarlocks, this FMU carries at most {MAX_OARLOCKS}")
-        self.vrs = np.array(self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv + self.i_sxa
-                            + sum(self.i_hand[:self.n_oar], []) + self.i_angle[:self.n_oar])
+        self.vrs = (self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv + self.i_sxa
+                    + sum(self.i_hand[:self.n_oar], []) + self.i_angle[:self.n_oar])
 
     def evaluate(self):
         m = self.component.moments(self.time)
@@ -52,5 +52,5 @@ class RowsimRowers(RowsimSlave):
         r[self.i_mass] = float(m["mass"])
         vals = np.concatenate([m["s"], m["s1"], m["s2"], np.ravel(m["sxx"]), np.ravel(m["sxv"]),
                                m["sxa"], np.ravel(m["hands"]), m["oar_angle"]])
-        for i, v in zip(self.vrs.tolist(), vals.tolist()):
+        for i, v in zip(self.vrs, vals.tolist()):
             r[i] = v
