@@ -304,9 +304,9 @@ class Hull:
         return [r00 * u + r01 * v + r02 * w, r10 * u + r11 * v + r12 * w, r20 * u + r21 * v + r22 * w,
                 r00 * x + r01 * s + r02 * z, r10 * x + r11 * s + r12 * z, r20 * x + r21 * s + r22 * z]
 
-    def advance(self, y, h, held, water, substeps=1, order=3):
+    def advance(self, y, h, held, water, substeps=1, order=2):
         """The state after a macro step h (s): ``substeps`` explicit Runge-Kutta
-        steps of the given order, 3 (Kutta's) or 4 (the classical; Hairer,
+        steps of the given order, 2 (the midpoint rule), 3 (Kutta's) or 4 (the classical; Hairer,
         Norsett & Wanner 1993, Solving Ordinary Differential Equations I,
         section II.1).
 
@@ -316,8 +316,8 @@ class Hull:
         force and moment (6 floats, global, about G), e.g. ``LinearisedWaterLoads``.
         Returns the new state as a numpy array.
         """
-        if order not in (3, 4):
-            raise ValueError(f"no Runge-Kutta method of order {order} (3 or 4)")
+        if order not in (2, 3, 4):
+            raise ValueError(f"no Runge-Kutta method of order {order} (2, 3 or 4)")
         y = np.asarray(y, dtype=float).tolist()
         n = max(int(substeps), 1)
         dt = h / n
@@ -330,7 +330,9 @@ class Hull:
             s = step * dt
             k1 = f(y, s)
             k2 = f([a + 0.5 * dt * b for a, b in zip(y, k1)], s + 0.5 * dt)
-            if order == 3:
+            if order == 2:                              # the midpoint rule
+                y = [a + dt * c for a, c in zip(y, k2)]
+            elif order == 3:
                 k3 = f([a + dt * (2.0 * c - b) for a, b, c in zip(y, k1, k2)], s + dt)
                 y = [a + dt / 6.0 * (b + 4.0 * c + d) for a, b, c, d in zip(y, k1, k2, k3)]
             else:

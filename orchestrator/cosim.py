@@ -179,6 +179,9 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
             if strokes is None and steady_at is None:
                 raise reference.SimulationDiverged(k * T, f"no periodic steady state within "
                                                           f"{a['max_strokes']} strokes")
+            hull = ex.slaves["Hull"]
+            order, substeps = hull.fmu.getInteger([hull.variables[n].valueReference
+                                                   for n in ("integrator_order", "substeps")])
             unit_times = ex.unit_times()
             physics = ex.read_local("physics_time")
             master_time = ex.master_time
@@ -190,7 +193,8 @@ def simulate(ssp_path, master="jacobi", step=None, strokes=None, progress=None, 
         perf = sampled_performance(obs, k * per - n_win * per, k * per, h, radii)
         return {"boat": system.name, **perf, "t1": (k - n_win) * T, "t2": k * T,
                 "stop_time": k * T, "step_size": h, "steps": steps, "engine": "cosim",
-                "method": "RK4 in the hull FMU, one substep a macro step",
+                "method": f"Runge-Kutta of order {order} in the hull FMU, {substeps} "
+                          f"substep{'s' if substeps > 1 else ''} a macro step",
                 "master": master, "strokes": k, "stroke_period": T,
                 "drive_time": float(a["drive_time"]) if "drive_time" in a else None,
                 "unit_wall_time": unit_times, "unit_physics_time": physics,

@@ -3,8 +3,11 @@ across each macro step.
 
 State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
 (m/s, global) and omega (rad/s, global). Over a communication step
-[t, t + h] the FMU integrates its state with ``substeps`` classical RK4
-steps (Hull.advance), holding its inputs at the values the master set (zero-order hold),
+[t, t + h] the FMU integrates its state with ``substeps`` explicit
+Runge-Kutta steps of order ``integrator_order`` (Hull.advance; default 2, the
+midpoint rule: the coupling itself is second order, and orders 3 and 4 change
+V_X by under 2e-5 and eta by about 1e-4 at 25-70 % more hull time,
+docs/cosimulation.md), holding its inputs at the values the master set (zero-order hold),
 except the water loads, which it linearises about the communication point:
 
     F_w(y) = F_w,p + K (q - q_p) - D (nu - nu_p)
@@ -75,7 +78,7 @@ class RowsimHull(RowsimSlave):
 
     def declare(self):
         self._parameter("substeps", 1)
-        self._parameter("integrator_order", 3)
+        self._parameter("integrator_order", 2)
         self._parameter("linearise_water", 1)
         self._parameter("input_interpolation", 0)
         self.i_init = [self.real(f"initial.{n}", "parameter", u, f"initial value of {n}: {d}")
