@@ -31,16 +31,6 @@ import numpy as np
 
 from .vectors import cross, matvec as _mv, skew
 
-_I3 = np.eye(3)
-
-
-def _rotation_single(yaw, pitch, roll):
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cr, sr = math.cos(roll), math.sin(roll)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
 
 
 def _rotation_lists(yaw, pitch, roll):
@@ -53,24 +43,9 @@ def _rotation_lists(yaw, pitch, roll):
             [-sp, cp * sr, cp * cr]]
 
 
-def _mv3(M, v):
-    """M v for a 3 x 3 nested list M and a 3-sequence v."""
-    a, b, c = v[0], v[1], v[2]
-    return [M[0][0] * a + M[0][1] * b + M[0][2] * c,
-            M[1][0] * a + M[1][1] * b + M[1][2] * c,
-            M[2][0] * a + M[2][1] * b + M[2][2] * c]
-
-
-def _mvT(M, v):
-    """M^T v for a 3 x 3 nested list M."""
-    a, b, c = v[0], v[1], v[2]
-    return [M[0][0] * a + M[1][0] * b + M[2][0] * c,
-            M[0][1] * a + M[1][1] * b + M[2][1] * c,
-            M[0][2] * a + M[1][2] * b + M[2][2] * c]
-
-
-def _cross3(a, b):
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+def _rotation_single(yaw, pitch, roll):
+    """R for one pose as a (3, 3) array."""
+    return np.array(_rotation_lists(yaw, pitch, roll))
 
 
 class _Held:

@@ -231,14 +231,6 @@ class Hydrodynamics:
         """Added-mass matrix rotated to the global frame, about G, (..., 6, 6)."""
         return _rotate6(self.added_mass, rotation)
 
-    def damping_global(self, rotation):
-        """Radiation damping matrix S_s in the global frame, about G, (..., 6, 6).
-
-        The radiation force and moment are -damping_global(R) [G_dot, omega]
-        (global velocities), the same term loads() adds in the boat frame.
-        """
-        return _rotate6(self.damping, rotation)
-
     def load_velocity_jacobian(self, velocity_boat, angular_velocity_boat, areas, rotation):
         """-d(water force, moment about G)/d(G_dot, omega), global, (6, 6).
 
