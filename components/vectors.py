@@ -20,7 +20,11 @@ def cross(a, b):
     """a x b along the last axis, broadcasting."""
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    return a.take(_NEXT, -1) * b.take(_PREV, -1) - a.take(_PREV, -1) * b.take(_NEXT, -1)
+    if a.size <= 48 and b.size <= 48:    # a few vectors: fewest array operations
+        return a.take(_NEXT, -1) * b.take(_PREV, -1) - a.take(_PREV, -1) * b.take(_NEXT, -1)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]      # batches: strided views, no gathers
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def skew(v):
