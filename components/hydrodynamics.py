@@ -323,12 +323,11 @@ class LinearisedWaterLoads:
     """
 
     def __init__(self, loads, stiffness, damping, point):
-        self.loads = [float(v) for v in loads]
-        K = np.ravel(stiffness).tolist()
-        D = np.ravel(damping).tolist()
+        floats = lambda v: v if type(v) is list else np.ravel(v).tolist()
+        K, D = floats(stiffness), floats(damping)       # 18 and 36 entries by rows
+        self.loads, self.point = floats(loads), floats(point)
         self.K = [K[3 * i:3 * i + 3] for i in range(6)]
         self.D = [D[6 * i:6 * i + 6] for i in range(6)]
-        self.point = [float(v) for v in point]
 
     def __call__(self, y):
         p = self.point
