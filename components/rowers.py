@@ -270,8 +270,17 @@ class Rowers:
             return scale_to_time(self.phase_moments(phase), T, self.mass())
         return self._interpolate(phase)
 
-    def _interpolate(self, phase):
-        """``moments`` from the periodic table at stroke phase(s) ``phase`` (scalar cadence)."""
+    def table_row(self, t):
+        """The periodic table's row at time t (scalar cadence): every aggregate of
+        ``moments`` but the mass, flattened in the order ``table_layout`` gives."""
+        return self._row(stroke.phase_time(t, self.period) / self.period)
+
+    def table_layout(self):
+        """[(key, shape, columns)] of ``table_row``, in order."""
+        self._build_table()
+        return list(self._keys)
+
+    def _build_table(self):
         if self._table is None:
             grid = np.linspace(0.0, 1.0, 2049)
             p = scale_to_time(self.phase_moments(grid[:-1]), self.period, self.mass())
@@ -281,6 +290,9 @@ class Rowers:
             flat = np.vstack([flat, flat[:1]])
             self._table = CubicSpline(grid, flat, axis=0, bc_type="periodic")
             self._coef, self._knots = self._table.c, self._table.x
+
+    def _row(self, phase):
+        self._build_table()
         if np.ndim(phase) == 0:
             # one phase: evaluate the periodic spline's cubic piece directly (the
             # same Horner evaluation as CubicSpline.__call__, without its overhead)
@@ -290,6 +302,11 @@ class Rowers:
             row = ((c[0, j] * d + c[1, j]) * d + c[2, j]) * d + c[3, j]
         else:
             row = self._table(phase)
+        return row
+
+    def _interpolate(self, phase):
+        """``moments`` from the periodic table at stroke phase(s) ``phase`` (scalar cadence)."""
+        row = self._row(phase)
         out, i = {"mass": self._mass}, 0
         lead = row.shape[:-1]
         for k, shape, n in self._keys:

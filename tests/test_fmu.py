@@ -71,10 +71,17 @@ def test_rowers_fmu_matches_component(fmu_dir, lw1x):
     try:
         vr = lambda n: s.variables[n].valueReference
         s.fmu.doStep(0.0, 0.37)
-        got = s.fmu.getReal([vr("s_x"), vr("s2_z"), vr("hand_2_y"), vr("oar_angle_1")])
         m = lw1x.rowers.moments(0.37)
-        want = [m["s"][0], m["s2"][2], m["hands"][1, 1], m["oar_angle"][0]]
+        ax, pairs = "xyz", [a + b for a in "xyz" for b in "xyz"]
+        names = ([f"{k}_{a}" for k in ("s", "s1", "s2", "sxa") for a in ax]
+                 + [f"{k}_{p}" for k in ("sxx", "sxv") for p in pairs]
+                 + [f"hand_{k}_{a}" for k in (1, 2) for a in ax] + ["oar_angle_1", "oar_angle_2"])
+        want = (np.concatenate([m[k] for k in ("s", "s1", "s2", "sxa")]).tolist()
+                + np.concatenate([np.ravel(m["sxx"]), np.ravel(m["sxv"])]).tolist()
+                + np.ravel(m["hands"]).tolist() + list(m["oar_angle"]))
+        got = s.fmu.getReal([vr(n) for n in names])
         assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+        assert s.fmu.getReal([vr("crew_mass")]) == [pytest.approx(float(m["mass"]))]
     finally:
         s.free()
 

@@ -40,17 +40,23 @@ class RowsimRowers(RowsimSlave):
         return _build.build_rowers(sc)
 
     def on_built(self):
-        self.n_oar = self.component.n_oarlocks
+        rowers = self.component
+        self.n_oar = rowers.n_oarlocks
         if self.n_oar > MAX_OARLOCKS:
             raise ValueError(f"{self.n_oar} oarlocks, this FMU carries at most {MAX_OARLOCKS}")
         self.vrs = (self.i_s + self.i_s1 + self.i_s2 + self.i_sxx + self.i_sxv + self.i_sxa
                     + sum(self.i_hand[:self.n_oar], []) + self.i_angle[:self.n_oar])
+        # the outputs' columns in the crew table's row (Rowers.table_layout)
+        start, i = {}, 0
+        for key, _, n in rowers.table_layout():
+            start[key] = (i, n)
+            i += n
+        self.columns = np.concatenate([np.arange(a, a + n) for a, n in
+                                       (start[k] for k in ("s", "s1", "s2", "sxx", "sxv", "sxa",
+                                                           "hands", "oar_angle"))])
+        self.r[self.i_mass] = float(rowers.mass())
 
     def evaluate(self):
-        m = self.component.moments(self.time)
         r = self.r
-        r[self.i_mass] = float(m["mass"])
-        vals = np.concatenate([m["s"], m["s1"], m["s2"], np.ravel(m["sxx"]), np.ravel(m["sxv"]),
-                               m["sxa"], np.ravel(m["hands"]), m["oar_angle"]])
-        for i, v in zip(self.vrs, vals.tolist()):
+        for i, v in zip(self.vrs, self.component.table_row(self.time)[self.columns].tolist()):
             r[i] = v
