@@ -32,7 +32,6 @@ import numpy as np
 from .vectors import cross, matvec as _mv, skew
 
 
-
 def _rotation_lists(yaw, pitch, roll):
     """R = Rz(yaw) Ry(pitch) Rx(roll) as nested lists of floats."""
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -241,8 +240,10 @@ class Hull:
         q = r01 * wx + r11 * wy + r21 * wz
         r = r02 * wx + r12 * wy + r22 * wz
         (sx, sy, sz), s1, s2, sxa, F_oar, M_oar = held.vectors
-        g = self.g_vec[2]
-        gx, gy, gz = r20 * g, r21 * g, r22 * g          # g_b = R^T (0, 0, g)
+        g0, g1, g2 = self.g_vec.tolist()
+        gx = r00 * g0 + r10 * g1 + r20 * g2             # g_b = R^T g
+        gy = r01 * g0 + r11 * g1 + r21 * g2
+        gz = r02 * g0 + r12 * g1 + r22 * g2
         fx, fy, fz, mx, my, mz = water
         Fw = (r00 * fx + r10 * fy + r20 * fz, r01 * fx + r11 * fy + r21 * fz,
               r02 * fx + r12 * fy + r22 * fz)
