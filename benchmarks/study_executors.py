@@ -66,9 +66,18 @@ def main(argv=None):
           f"{os.getloadavg()[0]:.1f} at start", flush=True)
     times = {"pool": [], "dask": []}
     results = {}
-    for _ in range(args.runs):
+    for run in range(args.runs):
         for executor in ("pool", "dask"):
-            wall, ids, v, failed = run_once(st, executor, args.workers)
+            env = dict(os.environ)
+            try:
+                wall, ids, v, failed = run_once(st, executor, args.workers)
+            finally:
+                # a LocalCluster's nannies export their worker environment
+                # (OMP_NUM_THREADS=1, ...) into this process: keep runs independent
+                os.environ.clear()
+                os.environ.update(env)
+            print(f"  {executor} run {run + 1}: {wall:.1f} s, load average {os.getloadavg()[0]:.1f}",
+                  flush=True)
             assert ids == list(range(st["samples"])), f"{executor}: samples missing or repeated"
             times[executor].append(wall)
             results.setdefault(executor, (v, failed))

@@ -14,6 +14,12 @@ workers by itself. A task whose workers keep dying (more than
 KilledWorker and the study stops, keeping every finished chunk for a resume.
 ``retries`` reruns a task that raised an exception on a worker. A scheduler
 that cannot be reached fails within ``CONNECT_TIMEOUT`` seconds.
+
+Speed. A LocalCluster's workers start without the MALLOC_TRIM_THRESHOLD_
+that Dask's nanny sets by default: with it glibc maps and unmaps every numpy
+array over 128 KiB afresh and a 500-sample M4- chunk took twice its time.
+Workers of a cluster started elsewhere (``dask worker``) get it from their own
+nanny unless its configuration drops it (docs/scaling.md).
 """
 from __future__ import annotations
 
@@ -25,6 +31,8 @@ from concurrent.futures import CancelledError
 CONNECT_TIMEOUT = 5.0     # s to reach a scheduler
 WORKER_WAIT = 60.0        # s to wait for a first worker to join a scheduler that has none
 RETRIES = 2               # reruns of a chunk whose task raised on a worker
+PRE_SPAWN = "distributed.nanny.pre-spawn-environ"   # environment a nanny sets for its worker
+MALLOC_ENV = "MALLOC_TRIM_THRESHOLD_"                # left out of it for a LocalCluster
 
 
 class ClusterError(Exception):
@@ -57,9 +65,18 @@ class DaskRunner:
         self.cluster = None
         self.address = scheduler
         if scheduler is None:
-            self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
-                                        threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None)
+            import dask
+            # The nanny would export MALLOC_TRIM_THRESHOLD_=65536 to the worker
+            # processes (distributed.nanny.pre-spawn-environ). Setting it turns off
+            # glibc's sliding mmap threshold: every numpy array above 128 KiB is then
+            # mmap'd and unmapped anew, and 500-sample chunks ran twice as long
+            # (the extra time nearly all page faults in the kernel; docs/scaling.md).
+            # Without it the workers allocate like the pool's processes. One set in
+            # the shell still reaches the workers, as it would the pool's.
+            with dask.config.set({f"{PRE_SPAWN}.{MALLOC_ENV}": None}):
+                self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                            threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None)
             self.address = self.cluster.scheduler_address
             self.client = Client(self.cluster)
         else:

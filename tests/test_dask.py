@@ -305,3 +305,23 @@ def test_worker_running_other_code_is_refused(cluster, study_file, tmp_path, cap
         deadline = time.monotonic() + 10
         while len(cluster.client.scheduler_info()["workers"]) > 2 and time.monotonic() < deadline:
             time.sleep(0.1)
+
+
+def test_local_cluster_workers_do_not_get_dasks_malloc_trim_threshold(monkeypatch):
+    """The nanny's MALLOC_TRIM_THRESHOLD_ fixes glibc's mmap threshold at 128 KiB,
+    which doubled a 500-sample chunk's time (docs/scaling.md): a LocalCluster's
+    workers start without it, while keeping the rest of Dask's worker environment."""
+    from orchestrator.dask_executor import MALLOC_ENV, DaskRunner
+    monkeypatch.delenv(MALLOC_ENV, raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    saved = dict(os.environ)                 # the nanny exports its variables into this process
+    try:
+        with DaskRunner(workers=1) as runner:
+            got = runner.client.run(lambda: {k: os.environ.get(k) for k in (MALLOC_ENV, "OMP_NUM_THREADS")})
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+    assert len(got) == 1
+    (worker_env,) = got.values()
+    assert worker_env[MALLOC_ENV] is None
+    assert worker_env["OMP_NUM_THREADS"] == "1"
