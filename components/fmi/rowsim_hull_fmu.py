@@ -6,7 +6,7 @@ State (12): G (surge, sway, heave; m, global), yaw, pitch, roll (rad), G_dot
 [t, t + h] the FMU integrates its state with ``substeps`` explicit
 Runge-Kutta steps of order ``integrator_order`` (Hull.advance; default 2, the
 midpoint rule: the coupling itself is second order, and orders 3 and 4 change
-V_X by under 2e-5 and eta by about 1e-4 at 25-70 % more hull time,
+V_X by under 2e-5 and eta by about 1e-4 for 25-70 % more time a step,
 docs/cosimulation.md), holding its inputs at the values the master set (zero-order hold),
 except the water loads, which it linearises about the communication point:
 
