@@ -161,12 +161,12 @@ class RowsimHull(RowsimSlave):
                 if s not in cache:
                     cache[s] = hull.held_inputs(*self._crew(start + s * du), A_boat)
                 return cache[s]
-        y = hull.advance(self.y, h, held, water, p["substeps"], int(p["integrator_order"])).tolist()
+        y = hull.advance(self.y, h, held, water, p["substeps"], int(p["integrator_order"]))
         if not all(map(math.isfinite, y)) or abs(y[5]) >= 0.5 * math.pi:
             self.log(f"hull state left the physical range at t = {t + h:.4f} s "
                      f"(roll {y[5]:.3g} rad)")
             return False
-        self.y = np.array(y)
+        self.y = y
         self.u_prev = u
         self.h_prev = h
         return True
