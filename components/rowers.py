@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import jets, stroke
+from . import jets, splines, stroke
 from .jets import Jet, Vec3
 
 TABLE_POINTS = 2048         # table points a stroke (about; more where kinks split it)
@@ -144,7 +144,7 @@ class Rowers:
         self.drive_fraction = self.drive_time / self.period
         self.fractions = anthropometry.mass_fractions()
         self.n_oarlocks = sum(len(s.sides) for s in self.seats)
-        self._table = None
+        self._coef = None                  # the periodic table (_build_table)
 
     # ----------------------------------------------------------- kinematics
     def part_positions(self, phase: Jet, joints=None, drive_fraction=None):
@@ -414,11 +414,7 @@ class Rowers:
         return list(self._keys)
 
     def _build_table(self):
-        if self._table is None:
-            # imported here: the batched engine, which tabulates the jets at its
-            # own stage phases, never builds this table (scipy.interpolate,
-            # 0.4-0.9 s of a study worker's start otherwise)
-            from scipy.interpolate import CubicSpline, PPoly
+        if self._coef is None:
             # a cubic spline on each smooth piece between the kinks of the motion
             # laws (kink_phases: catch, end of the drive, window edges), about
             # TABLE_POINTS a stroke, joined into one piecewise polynomial: across
@@ -434,23 +430,22 @@ class Rowers:
             flat = np.concatenate([p[k].reshape(len(grid), -1) for k in p], axis=1)
             flat[-1] = flat[0]              # phase 1 is the next stroke's catch
             ends = np.searchsorted(grid, [piece[0] for piece in pieces] + [1.0])
-            coef = [CubicSpline(grid[i0:i1 + 1], flat[i0:i1 + 1], axis=0).c      # not-a-knot
-                    for i0, i1 in zip(ends[:-1], ends[1:])]
-            self._table = PPoly(np.concatenate(coef, axis=1), grid, extrapolate="periodic")
-            self._coef, self._knots = self._table.c, self._table.x
-            self._knot_list = list(self._knots)
+            self._coef = np.concatenate([splines.not_a_knot(grid[i0:i1 + 1], flat[i0:i1 + 1])
+                                         for i0, i1 in zip(ends[:-1], ends[1:])], axis=1)
+            self._knots = grid
+            self._knot_list = list(grid)
 
     def _row(self, phase):
         self._build_table()
         if np.ndim(phase) == 0:
             # one phase: evaluate the piece's cubic directly (the same Horner
-            # evaluation as PPoly.__call__, without its overhead)
+            # evaluation as splines.evaluate, without its array overhead)
             c, x = self._coef, self._knots
             j = min(max(bisect.bisect_right(self._knot_list, phase) - 1, 0), len(x) - 2)
             d = phase - x[j]
             row = ((c[0, j] * d + c[1, j]) * d + c[2, j]) * d + c[3, j]
         else:
-            row = self._table(phase)
+            row = splines.evaluate(self._coef, self._knots, phase, periodic=True)
         return row
 
     def _interpolate(self, phase):

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rowsim.components import build as _build
+from rowsim.components import build as _build, splines
 
 from .errors import ScenarioError, UsageError
 from .scenario import read_toml, shown
@@ -82,9 +82,7 @@ class ForceCurve:
     def spline(self):
         """(knots, coefficients (4, m)): the not-a-knot cubic spline through the
         samples, the form components/oars.py evaluates (measured_drive_shape)."""
-        from scipy.interpolate import CubicSpline
-        s = CubicSpline(self.knots, self.values)
-        return np.array(s.x), np.array(s.c)
+        return np.array(self.knots, dtype=float), splines.not_a_knot(self.knots, self.values)
 
 
 @dataclass
