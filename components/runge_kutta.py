@@ -29,12 +29,23 @@ class Tableau:
     triangle of A by rows (row i holds a_i1 .. a_i,i-1), weights b (s), and the
     method's order. ``rows`` and ``weights`` are the same coefficients as the
     kernel reads them: per stage after the first, (c_i, its nonzero (j, a_ij));
-    and the nonzero (j, b_j)."""
+    and the nonzero (j, b_j).
+
+    An embedded pair (orchestrator/adaptive.py steps it) adds ``error``, the
+    weights e_j of its error estimate h sum_j e_j k_j over the s stages and
+    the derivative at the new state (stage s + 1, "first same as last"), the
+    order ``error_order`` of the method that estimate belongs to, and
+    ``dense``, the (s + 1) x 4 coefficients of its continuous extension
+    y(t + x h) = y + h sum_j k_j sum_q dense[j][q] x^(q+1).
+    """
     name: str
     order: int
     c: tuple
     a: tuple
     b: tuple
+    error: tuple = ()
+    error_order: int = 0
+    dense: tuple = ()
     rows: tuple = field(init=False, repr=False, compare=False)
     weights: tuple = field(init=False, repr=False, compare=False)
 
@@ -54,6 +65,36 @@ CLASSICAL4 = Tableau("the classical fourth-order method", 4,
                      b=(1 / 6, 1 / 3, 1 / 3, 1 / 6))
 BY_ORDER = {t.order: t for t in (MIDPOINT, KUTTA3, CLASSICAL4)}
 
+# Dormand & Prince's RK5(4)7M pair (J. Comput. Appl. Math. 6 (1980) 19-26,
+# Table 2): fifth-order steps, the error of the embedded fourth-order method
+# (error = b_hat - b over seven stages, the seventh the derivative at the
+# new state); its quartic continuous extension is Shampine's (Math. Comp. 46
+# (1986) 135-150, with his optimal c_6). The coefficients are the ones
+# scipy.integrate.RK45 uses (tests/test_adaptive.py checks the steps agree).
+DORMAND_PRINCE = Tableau(
+    "Dormand and Prince's 5(4) pair", 5,
+    c=(0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0),
+    a=((),
+       (1 / 5,),
+       (3 / 40, 9 / 40),
+       (44 / 45, -56 / 15, 32 / 9),
+       (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+       (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656)),
+    b=(35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+    error=(-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40),
+    error_order=4,
+    dense=((1.0, -8048581381 / 2820520608, 8663915743 / 2820520608,
+            -12715105075 / 11282082432),
+           (0.0, 0.0, 0.0, 0.0),
+           (0.0, 131558114200 / 32700410799, -68118460800 / 10900136933,
+            87487479700 / 32700410799),
+           (0.0, -1754552775 / 470086768, 14199869525 / 1410260304,
+            -10690763975 / 1880347072),
+           (0.0, 127303824393 / 49829197408, -318862633887 / 49829197408,
+            701980252875 / 199316789632),
+           (0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844),
+           (0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423)))
+
 
 def step(f, y, h, tableau: Tableau, first=None, combine=None):
     """One explicit Runge-Kutta step of size h from y: the new state.
@@ -64,11 +105,17 @@ def step(f, y, h, tableau: Tableau, first=None, combine=None):
     nonzero terms (j, w_j), numpy's by default (``step_floats`` passes the
     float one).
     """
+    return step_and_stages(f, y, h, tableau, first, combine)[0]
+
+
+def step_and_stages(f, y, h, tableau: Tableau, first=None, combine=None):
+    """``step``, also returning the list of its stages k_1 .. k_s (an embedded
+    pair's error estimate and dense output combine them)."""
     combine = combine or _combine_arrays
     stages = [f(tableau.c[0], y) if first is None else first]
     for c, terms in tableau.rows:
         stages.append(f(c, combine(y, h, terms, stages)))
-    return combine(y, h, tableau.weights, stages)
+    return combine(y, h, tableau.weights, stages), stages
 
 
 def step_floats(f, y, h, tableau: Tableau, first=None):

@@ -259,7 +259,7 @@ def simulate(scenario_or_path, engine="reference", *, overrides=None, master="ja
     """Simulate one boat to its periodic steady state (model.md section 6).
 
     scenario_or_path: a scenario file or a Scenario (load_scenario);
-    engine: "reference" (all units in one solve_ivp, the default) or
+    engine: "reference" (all units in one adaptive integration, the default) or
     "cosim" (the four FMUs stepped by rowsim's master; ``master`` "jacobi"
     or "gauss-seidel", macro ``step`` in s, or a given ``ssp`` archive to
     run instead of the scenario's own, with ``parameter_set`` one of its
@@ -436,7 +436,7 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None)
 
     scenario: a Scenario or boat file; crew: a crew file or load_crew's Crew;
     order: rower names bow first (a list or "NAME,NAME,..."; default the
-    file's order); engine "reference" (solve_ivp, as ``simulate``) or
+    file's order); engine "reference" (adaptive RK45, as ``simulate``) or
     "batch" (the batched engine exactly as ``lineup`` runs that order, so the
     two agree to rounding; metrics V_X, eta, race_time_2000m and
     steering_moment only, no time series). The metrics carry the order.

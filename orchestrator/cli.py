@@ -83,7 +83,7 @@ def _parser():
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value by its dotted key; may repeat")
     s.add_argument("--engine", choices=["reference", "cosim", "batch"], default="reference",
-                   help="reference: one coupled solve_ivp; cosim: the four FMUs stepped by "
+                   help="reference: the coupled system, adaptive RK45 or DOP853; cosim: the four FMUs stepped by "
                         "the master algorithm; batch (with --crew): the batched engine as "
                         "rowsim lineup runs the order (default: reference)")
     s.add_argument("--crew", help="crew file (TOML): seat its rowers in the boat (README, "

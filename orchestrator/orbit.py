@@ -44,7 +44,7 @@ GUESS_TOLERANCE = 1e-6
 def reference_orbit(boat: Boat, system: CoupledSystem | None = None, progress=None):
     """The periodic orbit of the reference's stroke map, V_X and eta over one stroke.
 
-    The map is one stroke of solve_ivp (pieces between the kinks, as in the
+    The map is one stroke of the adaptive integrator (pieces between the kinks, as in the
     plain method) from the catch state periodic.StrokeCoordinates.expand(z)
     at t = 0. First guess and Jacobian come from the batched engine
     (orchestrator/batch.py, GUESS_STEPS_PER_STROKE fixed steps): its own orbit

@@ -145,7 +145,7 @@ def anderson(stroke_map, z0, scale, tol, max_evaluations, memory=5, regularisati
 # (the square root of their LOO errors, 1.7e-7, times the spread of V_X:
 # 1.3e-5 and 0.8e-5 relative; their sensitivities moved by at most 4.6e-6
 # relative, Sobol indices and LOO errors by less than their printed digits)
-# and about the reference's own integration tolerance (solve_ivp rtol 1e-7),
+# and about the reference's own integration tolerance (RK45 rtol 1e-7),
 # so no result downstream depends on it; and
 # 10^6 above a stroke's rounding (about 1e-13), so it is reached without
 # stalling. At 1e-8 (the tolerance before) a sample took 0.35 to 0.4 strokes

@@ -1,9 +1,11 @@
-"""The coupled reference: all four units in one right-hand side, solved by
-scipy's solve_ivp (RK45 or DOP853) at tight tolerance, stroke by stroke.
+"""The coupled reference: all four units in one right-hand side, solved by an
+adaptive Runge-Kutta pair at tight tolerance, stroke by stroke: RK45
+(Dormand-Prince 5(4), orchestrator/adaptive.py, scipy's RK45 algorithm) or
+scipy's DOP853.
 
 It is the truth the co-simulation is measured against. Each stroke is
-integrated in two pieces (drive, recovery) so that no step straddles the
-kinks of the oarlock force curves.
+integrated in pieces (drive, recovery, the motion laws' windows) so that no
+step straddles the kinks of the oarlock force curves and motion laws.
 """
 from __future__ import annotations
 
@@ -14,7 +16,7 @@ import numpy as np
 
 from rowsim.components.hull import rotation_matrix
 from rowsim.components.vectors import matvec
-from . import periodic, steady
+from . import adaptive, periodic, steady
 from .boat import Boat
 from .errors import SimulationDiverged  # noqa: F401 (raised here, and importable from here)
 
@@ -255,8 +257,6 @@ def _integrate_stroke(system, y, t0, cuts, sim):
     """One stroke from state y at time t0 (a catch), piece by piece between the
     kinks; returns (segments, end state, steps). Raises SimulationDiverged, also
     after MAX_EVALUATIONS_PER_STROKE right-hand side evaluations."""
-    from scipy.integrate import solve_ivp   # here: the batched engine, built on this module's
-    #                                         coupling, never integrates with it
     T = system.boat.period
     edges = np.concatenate([[t0], t0 + T * cuts])
     segments, steps = [], 0
@@ -279,8 +279,7 @@ def _integrate_stroke(system, y, t0, cuts, sim):
     for a, b in zip(edges[:-1], edges[1:]):
         start[0] = True
         try:
-            sol = solve_ivp(rhs, (a, b), y, method=sim["method"], rtol=sim["rtol"],
-                            atol=sim["atol"], dense_output=True, events=_roll_limit)
+            sol = _integrate_piece(rhs, a, b, y, sim)
         except _TooStiff as exc:
             raise SimulationDiverged(float(exc.args[0]), f"the integrator needed more than "
                                      f"{MAX_EVALUATIONS_PER_STROKE:,} evaluations in the stroke "
@@ -289,7 +288,7 @@ def _integrate_stroke(system, y, t0, cuts, sim):
             raise SimulationDiverged(float(exc.args[0]), "the equations of motion give no finite "
                                      "derivative at the state there (an unphysical value?)") from None
         if sol.status == 1:
-            raise SimulationDiverged(sol.t_events[0][0], "roll passed 90 degrees (capsize)")
+            raise SimulationDiverged(sol.t_event, "roll passed 90 degrees (capsize)")
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
             bad = _first_bad(sol)
             raise SimulationDiverged(bad[0], bad[1])
@@ -297,6 +296,20 @@ def _integrate_stroke(system, y, t0, cuts, sim):
         steps += len(sol.t) - 1
         y = sol.y[:, -1]
     return segments, y, steps
+
+
+def _integrate_piece(rhs, a, b, y, sim):
+    """One smooth piece [a, b] of a stroke at the scenario's method and
+    tolerances, stopped by a capsize (_roll_limit): an adaptive.Solution.
+    RK45 is orchestrator/adaptive.py (scipy's RK45 algorithm, without the
+    0.45 s import of scipy.integrate); DOP853 is scipy's solve_ivp."""
+    if sim["method"] == "RK45":
+        return adaptive.solve(rhs, a, b, y, sim["rtol"], sim["atol"], event=_roll_limit)
+    from scipy.integrate import solve_ivp   # here: only DOP853 needs it
+    sol = solve_ivp(rhs, (a, b), y, method=sim["method"], rtol=sim["rtol"], atol=sim["atol"],
+                    dense_output=True, events=_roll_limit)
+    t_event = sol.t_events[0][0] if sol.status == 1 else None
+    return adaptive.Solution(sol.t, sol.y, sol.sol, sol.status, sol.message, t_event, sol.nfev)
 
 
 def simulate(boat: Boat, system: CoupledSystem | None = None, strokes=None, progress=None,

@@ -105,3 +105,18 @@ def test_the_batched_engine_imports_no_integrator_and_no_spline():
             "print(sorted(m for m in ('scipy.integrate', 'scipy.interpolate') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_a_reference_simulation_imports_no_scipy():
+    """rowsim simulate's reference engine (RK45, orchestrator/adaptive.py, and
+    the crew table's spline, components/splines.py) needs no scipy module:
+    importing scipy.integrate or scipy.interpolate costs about 0.45 s of the
+    1.5 s it is allowed (issue 16)."""
+    import subprocess
+    import sys
+    code = ("import sys, rowsim; r = rowsim.simulate('studies/lw1x_race.toml'); "
+            "assert r.metrics['steady_state'] == 'orbit'; "
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')[:3])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert out.stdout.strip() == "[]", out.stdout
