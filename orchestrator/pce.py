@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 from itertools import combinations_with_replacement
 
 import numpy as np
-import scipy.linalg
 
 from rowsim import sampling
 
@@ -237,6 +236,7 @@ def solve_normal_equations(gram, rhs, A=None):
     ``gram`` is overwritten by its factor.  Without ``A`` a failed
     factorisation raises numpy.linalg.LinAlgError.
     """
+    import scipy.linalg   # here: a study's setup (n_terms) needs none of it
     try:
         # gram is symmetric, so its transpose is the same matrix in Fortran
         # order: LAPACK then factors it in place without a copy.
@@ -271,6 +271,7 @@ def leverages(A, factor, chunk=2048):
     H = A (A^T A)^{-1} A^T and A^T A = L L^T give h_jj = ||L^{-1} a_j||^2:
     one triangular solve, done in column chunks so the memory stays bounded.
     """
+    import scipy.linalg   # here: a study's setup (n_terms) needs none of it
     At = A.T
     h = np.empty(A.shape[0])
     for s in range(0, A.shape[0], chunk):
@@ -572,6 +573,7 @@ def nested_leverages(A, factor, sizes, chunk=2048):
     B = L^{-1} A^T: one triangular solve serves every order.  Returns an
     array (len(sizes), n_samples).
     """
+    import scipy.linalg   # here: a study's setup (n_terms) needs none of it
     sizes = [int(m) for m in sizes]
     At = A.T
     h = np.empty((len(sizes), A.shape[0]))
@@ -590,6 +592,7 @@ def nested_leverages(A, factor, sizes, chunk=2048):
 
 def _solve_nested(A, y, sizes):
     """[(coefficients, leverages, solver)] for A[:, :m], m in sizes, one factorisation."""
+    import scipy.linalg   # here: a study's setup (n_terms) needs none of it
     gram, rhs = normal_equations(A, y)
     try:
         L = scipy.linalg.cholesky(gram.T, lower=True, overwrite_a=True, check_finite=False)

@@ -99,13 +99,14 @@ def _run(st, store, workers, progress, executor, scheduler, evaluate, extra, cap
 
 
 def _prepare_report():
-    """Import the report's plotting modules (matplotlib: 0.3-1.4 s) and
+    """Import the report's plotting modules (matplotlib: 0.3-1.4 s),
     scipy.special (the samples' normal quantiles, orchestrator/sampling.py:
-    0.3-0.6 s) while a child computes the centre
+    0.3-0.6 s) and scipy.linalg (the fit, orchestrator/pce.py) while a child computes the centre
     (study_evaluation.prepare_beside) or, where none does, while the workers
     simulate (study_executors.run_pool's ``meanwhile``: then nothing is left
     to import)."""
-    import scipy.special  # noqa: F401 (imported for what comes after)
+    import scipy.linalg  # noqa: F401 (imported for what comes after: the fit)
+    import scipy.special  # noqa: F401
     from . import study_report
     study_report._plt()
 

@@ -184,7 +184,8 @@ def test_qr_fallback_matches_cholesky(monkeypatch):
 
     def refuse(*args, **kwargs):
         raise np.linalg.LinAlgError("forced")
-    monkeypatch.setattr(pce.scipy.linalg, "cholesky", refuse)
+    import scipy.linalg
+    monkeypatch.setattr(scipy.linalg, "cholesky", refuse)
     qr = pce.least_squares(A, y)
     assert (chol.solver, qr.solver) == ("cholesky", "qr")
     np.testing.assert_allclose(qr.coefficients, chol.coefficients, atol=1e-12)
