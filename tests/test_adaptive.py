@@ -112,3 +112,21 @@ def test_a_race_stroke_matches_solve_ivp(case, monkeypatch):
     _, y_ref, steps_ref = reference._integrate_stroke(system, y0, 0.0, cuts, sim)
     assert steps_ours == steps_ref
     assert np.max(np.abs(y_ours - y_ref) / (1.0 + np.abs(y_ref))) < 1e-10
+
+
+def test_a_capsize_stops_rk45_and_dop853_at_the_same_time():
+    """The four without crew balance and with a heavy bow rolls over: the
+    terminal event stops rowsim's RK45 and scipy's DOP853 at the same roll
+    of 90 degrees, at the same time to their tolerance."""
+    from rowsim.errors import SimulationDiverged
+    times = {}
+    for method in ("RK45", "DOP853"):
+        sc = api.load_scenario("studies/m4_race.toml", {
+            "crew.balance_stiffness": 0, "crew.balance_damping": 0, "seat.1.mass": 95,
+            "simulation.method": method})
+        boat = api.build_boat(sc)
+        with pytest.raises(SimulationDiverged, match="capsize") as exc:
+            reference.simulate(boat, strokes=6)
+        times[method] = exc.value.t
+    assert 0.0 < times["RK45"] < 6 * boat.period
+    assert times["RK45"] == pytest.approx(times["DOP853"], abs=1e-5)      # 2e-7 s apart
