@@ -12,6 +12,11 @@ change at the stage abscissa c, a fraction of the step (the stage's time is
 t + c h), so a caller with inputs tabulated at fractions of its steps (the
 batched engine) or given as functions of time (the hull FMU) maps c itself.
 
+The fixed-step methods (MIDPOINT, KUTTA3, CLASSICAL4: BY_ORDER) step the
+batched engine and the hull FMU; the embedded pair DORMAND_PRINCE, its error
+weights and continuous extension part of its tableau, steps the reference
+engine through orchestrator/adaptive.py's step-size control.
+
 ``step`` works on numpy arrays (any shape; h a scalar or broadcasting
 against y); ``step_floats`` is the same kernel on lists of Python floats,
 for the hull FMU's integrator, which runs at every macro step: only the
