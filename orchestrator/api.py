@@ -509,8 +509,15 @@ def validate(results=None, *, workers=None, progress=None, hold="power") -> dict
 
 def _scenario_metrics(data, path):
     """The reference engine's metrics of a validated scenario dict read from ``path``
-    (``rowsim validate``'s worker task, a module-level function so that it pickles)."""
-    return simulate(Scenario(data, path)).metrics
+    (``rowsim validate``'s worker task, a module-level function so that it pickles),
+    with ``blade_slip_fraction``: the share of the crew's input (handle plus
+    crew-motion power) that the blades' slip through the water takes over the
+    orbit (power.energy_balance; negative where the prescribed blade motion
+    runs ahead of the water while the prescribed force pushes)."""
+    from . import power
+    r = simulate(Scenario(data, path))
+    e = power.energy_balance(r.system, r.run)
+    return {**r.metrics, "blade_slip_fraction": e["blade"] / (e["handle"] + e["crew"])}
 
 
 def posture(scenario_or_path, *, overrides=None) -> dict:

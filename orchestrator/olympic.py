@@ -262,7 +262,7 @@ def simulate_event(args):
     keep = ("mean_surge_velocity", "race_time_2000m", "energy_ratio", "mean_blade_thrust",
             "mean_resistance", "mean_air_drag", "resistance_per_speed_squared", "stroke_period", "drive_time",
             "steady_state", "orbit_residual", "surge_velocity_min", "surge_velocity_max", "wall_time",
-            "rower_power")
+            "rower_power", "blade_slip_fraction")
     return {k: r[k] for k in keep if k in r}
 
 
@@ -418,6 +418,7 @@ def run(results=None, workers=None, report=None, simulate=None, hold="power"):
             "championship_source": e["championship_source"],
             "fx_max": e["fx_max"] if e.get("fx_max") is not None else _class_force(e),
             "rower_power": r.get("rower_power"),
+            "blade_slip_fraction": r.get("blade_slip_fraction"),
             "rower_power_target": forces[n]["rower_power_target"] if forces else None,
             "force_iterations": forces[n]["iterations"] if forces else None,
             "speed_ratio_to_M1x": ratio, "world_best_speed_ratio_to_M1x": ratio_wb,
@@ -455,17 +456,21 @@ def table(result):
              f"shared drag_scale {result['drag_scale']:.4f}, fitted on {', '.join(result['fitted_on'])} "
              f"(mean log speed error {result['fit_history'][-1]['mean_log_speed_error']:+.5f})", "",
              f"{'event':6} {'boat file':16} {'athletes':18} {'fx_max N':>8} {'P W':>6} {'V_X m/s':>8} "
-             f"{'2000 m':>8} {'WBT':>8} {'err WBT':>8} {'WCh 2025':>8} {'err WCh':>8} {'ratio err':>9}"]
+             f"{'2000 m':>8} {'WBT':>8} {'err WBT':>8} {'WCh 2025':>8} {'err WCh':>8} {'ratio err':>9} "
+             f"{'slip':>7}"]
     for r in result["events"]:
         lines.append(f"{r['event']:6} {r['boat_file']:16} {r['athletes']:18} {w(r.get('fx_max'), '8.1f'):>8} "
                      f"{w(r.get('rower_power'), '6.1f'):>6} {r['mean_surge_velocity']:8.3f} "
                      f"{t(r['race_time_2000m']):>8} {t(r['world_best_time']):>8} {pc(r['speed_error']):>8} "
                      f"{t(r['championship_time']):>8} {pc(r['championship_speed_error']):>8} "
-                     f"{pc(r['ratio_error']):>9}")
+                     f"{pc(r['ratio_error']):>9} {pc(r.get('blade_slip_fraction')):>7}")
     men = [r for r in result["events"] if r["speed_within_target"] is not None]
     lines += ["", f"men within {100 * SPEED_TARGET:.0f} % of world best speed: "
                   f"{sum(r['speed_within_target'] for r in men)} of {len(men)}; speed ratio to M1x within "
                   f"{100 * RATIO_TARGET:.0f} % of the world bests': "
                   f"{sum(r['ratio_within_target'] for r in result['events'])} of {len(result['events'])}",
+              "slip: the share of the crew's input (handle and crew-motion power) that the blades' slip "
+              "through the water takes; below zero the prescribed motion has the blades move forward "
+              "while they push, which no real blade does",
               f"wall time {result['wall_time']:.0f} s"]
     return "\n".join(lines)

@@ -234,7 +234,8 @@ def test_validate_fits_one_shared_factor_and_reports_every_event(monkeypatch, ho
         return {"mean_surge_velocity": v, "race_time_2000m": 2000.0 / v, "energy_ratio": 4.0,
                 "mean_blade_thrust": 1.0, "mean_resistance": 0.9, "mean_air_drag": 0.1,
                 "resistance_per_speed_squared": 1.0,
-                "stroke_period": 1.6, "drive_time": 0.9, "steady_state": "orbit", "wall_time": 0.0}
+                "stroke_period": 1.6, "drive_time": 0.9, "steady_state": "orbit", "wall_time": 0.0,
+                "blade_slip_fraction": 0.001 * k[name]}
     monkeypatch.setattr(olympic, "simulate_event", fake)
     out = olympic.run(RESULTS, workers=1, hold=hold)
     assert out["hold"] == hold
@@ -256,8 +257,26 @@ def test_validate_fits_one_shared_factor_and_reports_every_event(monkeypatch, ho
         else:
             assert r["rower_power_target"] is None
             assert r["fx_max"] == olympic.load_athletes(res["events"][n]["athletes"])["athlete"]["fx_max"]
+        assert r["blade_slip_fraction"] == 0.001 * k[n]
     json.dumps(out)                                  # the --json output is plain JSON
-    assert "M8+" in olympic.table(out)
+    assert "M8+" in olympic.table(out) and "slip" in olympic.table(out)
+
+
+def test_validate_measures_the_blades_slip_by_the_energy_balance():
+    """An event's blade_slip_fraction is the energy balance's blade term over the
+    crew's input: a sweep pair's blades slip backwards through the water
+    (a positive share, below the measured quarter to a third), and what
+    the water and the crew balance take closes the balance."""
+    from rowsim import power
+    res = olympic.load_results(RESULTS)
+    data, path = olympic.event_scenario("M2-", {**res["events"]["M2-"], "fx_max": 1021.1})
+    m = api._scenario_metrics(data, path)
+    r = api.simulate(api.Scenario(data, path))
+    e = power.energy_balance(r.system, r.run)
+    assert m["blade_slip_fraction"] == pytest.approx(e["blade"] / (e["handle"] + e["crew"]), rel=1e-9)
+    assert 0.0 < m["blade_slip_fraction"] < 0.25
+    closes = (e["water"] + e["added_mass"] + e["blade"] + e["balance"]) / (e["handle"] + e["crew"])
+    assert closes == pytest.approx(1.0, abs=1e-4)
 
 
 def test_force_level_search_hits_the_class_power():
