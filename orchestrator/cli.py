@@ -288,6 +288,9 @@ def cmd_simulate(args):
                                                   args.scenario), args.scenario)
     tty = sys.stderr.isatty()
     wall = time.perf_counter()
+    if args.engine == "reference" and not args.json:
+        from . import output
+        output.start_plotter()       # matplotlib imported beside the simulation
     result = api.simulate(sc, args.engine, master=args.master, step=args.step, ssp=args.ssp,
                           parameter_set=args.parameter_set, progress=_progress(tty))
     if tty:

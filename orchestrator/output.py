@@ -1,6 +1,7 @@
 """Write a run's time series (CSV) and figures (PNG) into an output folder."""
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import shutil
@@ -50,12 +51,68 @@ def write_csv(path, names, units, data):
     os.replace(tmp, path)
 
 
-def write_plots(folder, names, data, t_from):
-    """surge velocity, heave, pitch, roll and oarlock forces over the last strokes."""
+_plotter = None      # start_plotter's child: (process, connection), or None
+
+
+def start_plotter():
+    """Fork a child that imports matplotlib now and then draws ``write_plots``'
+    figures when asked. ``rowsim simulate`` starts it before it simulates, so
+    that the import (0.4 s) runs on the core the simulation leaves free. One
+    at a time; without fork it does nothing, and write_plots draws here."""
+    global _plotter
+    import multiprocessing
+    if _plotter is not None or "fork" not in multiprocessing.get_all_start_methods():
+        return
+    ctx = multiprocessing.get_context("fork")
+    here, there = ctx.Pipe()
+    proc = ctx.Process(target=_plot_in_child, args=(there, here), daemon=True)
+    try:
+        proc.start()
+    except OSError:
+        here.close()
+        there.close()
+        return
+    there.close()
+    _plotter = (proc, here)
+
+
+def _plot_in_child(conn, parent_end):
+    parent_end.close()            # so that the parent's exit ends the wait below
+    try:
+        _pyplot()
+        conn.send(_draw_plots(*conn.recv()))
+    except BaseException:         # noqa: BLE001 (the parent draws them itself)
+        with contextlib.suppress(Exception):
+            conn.send(None)
+    finally:
+        conn.close()
+
+
+def _pyplot():
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    return plt
 
+
+def write_plots(folder, names, data, t_from):
+    """surge velocity, heave, pitch, roll and oarlock forces over the last
+    strokes: PNG files in ``folder``, their paths. Drawn by start_plotter's
+    child if one waits (and here if it fails)."""
+    global _plotter
+    child, _plotter = _plotter, None
+    if child is not None:
+        from .parent_watch import child_result
+        with contextlib.suppress(OSError, ValueError):      # a child gone: drawn here
+            child[1].send((folder, names, data, t_from))
+        paths, _ = child_result(child)
+        if paths is not None:
+            return paths
+    return _draw_plots(folder, names, data, t_from)
+
+
+def _draw_plots(folder, names, data, t_from):
+    plt = _pyplot()
     col = {n: i for i, n in enumerate(names)}
     sel = data[:, 0] >= t_from
     t = data[sel, 0]

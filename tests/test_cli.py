@@ -5,6 +5,7 @@ import shutil
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from rowsim.paths import LW1X_RACE as LW1X, M4_RACE as M4
@@ -130,6 +131,46 @@ def test_subprocess_exit_status_and_no_traceback(tmp_path):
                        cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 2
     assert p.stderr.count("\n") == 1 and "hull.mass" in p.stderr and "Traceback" not in p.stderr
+
+
+def _plot_data():
+    from rowsim import output
+    t = np.linspace(0.0, 2.0, 201)
+    names = [c for c, _ in output.COLUMNS] + ["oarlock_force_x_1", "oarlock_force_z_1"]
+    data = np.column_stack([t] + [np.sin((k + 1) * t) for k in range(len(names) - 1)])
+    return names, data
+
+
+def test_the_plotter_child_draws_what_this_process_would(tmp_path, monkeypatch):
+    """start_plotter's child (matplotlib imported while the simulation runs)
+    writes the same five PNG files that drawing here writes; a child that has
+    died before it is asked leaves them to this process."""
+    from rowsim import output
+    names, data = _plot_data()
+    here = tmp_path / "here"
+    here.mkdir()
+    draw_here = output._draw_plots
+    want = [os.path.basename(p) for p in draw_here(str(here), names, data, 0.0)]
+    assert len(want) == 5
+    for case in ("child", "dead child"):
+        folder = tmp_path / case.replace(" ", "_")
+        folder.mkdir()
+        output.start_plotter()
+        proc = output._plotter[0]
+        if case == "child":         # the child has its own copy: drawing here would fail
+            monkeypatch.setattr(output, "_draw_plots", lambda *a: pytest.fail("drawn here"))
+        else:
+            monkeypatch.setattr(output, "_draw_plots", draw_here)
+            proc.kill()
+            proc.join()
+        paths = output.write_plots(str(folder), names, data, 0.0)
+        assert output._plotter is None and not proc.is_alive()
+        assert proc.exitcode == (0 if case == "child" else -9)
+        assert [os.path.basename(p) for p in paths] == want
+        for p in paths:
+            assert os.path.dirname(p) == str(folder)
+            with open(p, "rb") as fh:
+                assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
 
 
 def test_summary_csv_and_plots(tmp_path, capsys):
