@@ -156,3 +156,19 @@ def pytest_unconfigure(config):
         except (OSError, ValueError, AttributeError):
             pass
     os._exit(_SESSION["status"])
+
+
+@pytest.fixture
+def read_ssp():
+    """ssp.read for a test: the folders it extracts are removed after the test."""
+    import shutil
+    from rowsim import ssp
+    folders = []
+
+    def read(path, parameter_set=None):
+        system, folder = ssp.read(path, parameter_set)
+        folders.append(folder)
+        return system, folder
+    yield read
+    for folder in folders:
+        shutil.rmtree(folder, ignore_errors=True)

@@ -150,8 +150,8 @@ def test_ssp_with_another_units_fmu(tmp_path, lw1x_ssp, lw1x):
     assert "Oars" in out["unit_wall_time"]
 
 
-def test_m4_ssp_connects_each_oar(m4_ssp):
-    system, folder = ssp.read(m4_ssp)
+def test_m4_ssp_connects_each_oar(m4_ssp, read_ssp):
+    system, folder = read_ssp(m4_ssp)
     ends = {(k.end_element, k.end_connector) for k in system.connections}
     assert {("Oars", f"hand_{k}_x") for k in (1, 2, 3, 4)} <= ends
     assert system.component("Oars").bound_values()["seat[1].side"] == ("String", "starboard")

@@ -179,12 +179,12 @@ def test_each_fmu_refuses_hostile_calls(fmu_dir, tmp_path, unit):
     assert sum(c.startswith("parameter after initialisation") for c in out) == 2, set(out)
 
 
-def test_master_names_unit_time_and_status(lw1x_ssp):
+def test_master_names_unit_time_and_status(lw1x_ssp, read_ssp):
     """A step the units refuse (here: not initialised) is one line from the master."""
     from rowsim import ssp
     from rowsim.errors import StepFailed
     from rowsim.master import Execution
-    system, folder = ssp.read(lw1x_ssp)
+    system, folder = read_ssp(lw1x_ssp)
     ex = Execution(system, folder, "jacobi", origin=lw1x_ssp)
     try:
         with pytest.raises(StepFailed) as info:

@@ -67,9 +67,9 @@ def test_converges_to_exact_solution_first_order(mass_spring_ssp, algorithm):
     assert np.all((orders > 0.8) & (orders < 1.3)), (errs, orders)
 
 
-def test_exchanges_are_batched(mass_spring_ssp):
+def test_exchanges_are_batched(mass_spring_ssp, read_ssp):
     """One get and one set per type per unit per step, one doStep."""
-    system, folder = ssp.read(mass_spring_ssp)
+    system, folder = read_ssp(mass_spring_ssp)
     ex = master.Execution(system, folder, "jacobi", observed=["A.x"])
     try:
         ex.initialize()
@@ -87,19 +87,19 @@ def test_failing_do_step_names_unit_time_status(mass_spring_ssp):
     assert e.value.unit == "B" and abs(e.value.t - 0.5) < 1e-9 and e.value.status in ("error", "discard", "fatal")
 
 
-def test_unknown_connector_is_reported(mass_spring_ssp, tmp_path):
-    system, folder = ssp.read(mass_spring_ssp)
+def test_unknown_connector_is_reported(mass_spring_ssp, read_ssp):
+    system, folder = read_ssp(mass_spring_ssp)
     system.connections.append(ssp.Connection("A", "nonexistent", "B", "x1"))
     with pytest.raises(ssp.InputError) as e:
         master.Execution(system, folder, "jacobi", origin="mass_spring.ssp")
     assert "A.nonexistent" in str(e.value) and "mass_spring.ssp" in str(e.value)
 
 
-def test_adaptive_step_meets_tolerance_with_rollback(mass_spring_ssp):
+def test_adaptive_step_meets_tolerance_with_rollback(mass_spring_ssp, read_ssp):
     """Step doubling with rollback: tighter tolerance, smaller error, some rejections."""
     errors = []
     for rtol in (1e-2, 1e-3):
-        system, folder = ssp.read(mass_spring_ssp)
+        system, folder = read_ssp(mass_spring_ssp)
         ex = master.Execution(system, folder, "jacobi", observed=["A.x", "B.x", "A.v", "B.v"])
         try:
             ex.initialize()
