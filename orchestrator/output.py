@@ -52,6 +52,7 @@ def write_csv(path, names, units, data):
 
 
 _plotter = None      # start_plotter's child: (process, connection), or None
+PLOTTER_TIMEOUT = 60.0   # s a plotter child may take for the five figures (0.5 s here)
 
 
 def start_plotter():
@@ -103,9 +104,16 @@ def write_plots(folder, names, data, t_from):
     child, _plotter = _plotter, None
     if child is not None:
         from .parent_watch import child_result
+        proc, conn = child
         with contextlib.suppress(OSError, ValueError):      # a child gone: drawn here
-            child[1].send((folder, names, data, t_from))
-        paths, _ = child_result(child)
+            conn.send((folder, names, data, t_from))
+        if conn.poll(PLOTTER_TIMEOUT):
+            paths, _ = child_result(child)
+        else:                                                # a child stuck: drawn here
+            proc.kill()
+            conn.close()
+            proc.join()
+            paths = None
         if paths is not None:
             return paths
     return _draw_plots(folder, names, data, t_from)

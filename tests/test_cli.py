@@ -2,6 +2,7 @@
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -152,17 +153,20 @@ def test_the_plotter_child_draws_what_this_process_would(tmp_path, monkeypatch):
     draw_here = output._draw_plots
     want = [os.path.basename(p) for p in draw_here(str(here), names, data, 0.0)]
     assert len(want) == 5
-    for case in ("child", "dead child"):
+    for case in ("child", "dead child", "stuck child"):
         folder = tmp_path / case.replace(" ", "_")
         folder.mkdir()
         output.start_plotter()
         proc = output._plotter[0]
         if case == "child":         # the child has its own copy: drawing here would fail
             monkeypatch.setattr(output, "_draw_plots", lambda *a: pytest.fail("drawn here"))
-        else:
+        elif case == "dead child":
             monkeypatch.setattr(output, "_draw_plots", draw_here)
             proc.kill()
             proc.join()
+        else:                       # a child that never answers is killed after the timeout
+            monkeypatch.setattr(output, "PLOTTER_TIMEOUT", 0.5)
+            os.kill(proc.pid, signal.SIGSTOP)
         paths = output.write_plots(str(folder), names, data, 0.0)
         assert output._plotter is None and not proc.is_alive()
         assert proc.exitcode == (0 if case == "child" else -9)
