@@ -111,7 +111,8 @@ def measured_drive_shape(u, knots, coefficients):
     """A measured drive curve's normalised value g(u) at arc fractions u (clipped
     to [0, 1]): the cubic spline through the curve's samples, as piecewise
     coefficients (knots (m + 1,) increasing from 0 to 1; coefficients (4, m),
-    highest power first in u - knot, as scipy's CubicSpline.c), so floats and
+    highest power first in u - knot: components/splines.not_a_knot, scipy's
+    CubicSpline.c layout), so floats and
     arrays take the same few numpy operations."""
     knots = np.asarray(knots)
     c = np.asarray(coefficients)

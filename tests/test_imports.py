@@ -97,8 +97,8 @@ def test_components_import_no_orchestrator_module():
 
 def test_the_batched_engine_imports_no_integrator_and_no_spline():
     """A study's workers run the batched engine only: importing it must not pull
-    in scipy.integrate (the reference's solve_ivp) or scipy.interpolate (the
-    reference's crew spline), 0.4-0.9 s of a study's start on 2 cores."""
+    in scipy.integrate (solve_ivp, now only the reference's DOP853) or
+    scipy.interpolate (no longer used), 0.4-0.9 s of a study's start on 2 cores."""
     import subprocess
     import sys
     code = ("import sys, rowsim.batch, rowsim.study_evaluation; "
