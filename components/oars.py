@@ -63,7 +63,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import stroke
+from . import splines, stroke
 from .vectors import cross, stack3
 
 
@@ -114,12 +114,7 @@ def measured_drive_shape(u, knots, coefficients):
     highest power first in u - knot: components/splines.not_a_knot, scipy's
     CubicSpline.c layout), so floats and
     arrays take the same few numpy operations."""
-    knots = np.asarray(knots)
-    c = np.asarray(coefficients)
-    u = np.clip(u, 0.0, 1.0)
-    i = np.clip(np.searchsorted(knots, u, side="right") - 1, 0, c.shape[1] - 1)
-    d = u - knots[i]
-    return ((c[0, i] * d + c[1, i]) * d + c[2, i]) * d + c[3, i]
+    return splines.evaluate(np.asarray(coefficients), np.asarray(knots), np.clip(u, 0.0, 1.0))
 
 
 def oar_angles(oarlock_position, hands):
