@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import io
 import json
 import os
@@ -625,6 +626,13 @@ def entry():
             except (OSError, ValueError):
                 pass
         os._exit(code if isinstance(code, int) else 1)
+    # The interpreter's last garbage collections at exit walk every object that
+    # numpy, scipy and matplotlib made: 0.1-0.15 s of each command's end. Every
+    # file is written and closed by now (outputs through with-blocks and atomic
+    # renames, the study's store closed, pools and children joined), so the
+    # objects are frozen out of them (gc.freeze; reference counting still frees
+    # what it frees, and atexit handlers and weakref finalizers still run).
+    gc.freeze()
     sys.exit(code)
 
 
