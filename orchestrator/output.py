@@ -61,26 +61,14 @@ def start_plotter():
     that the import (0.4 s) runs on the core the simulation leaves free. One
     at a time; without fork it does nothing, and write_plots draws here."""
     global _plotter
-    import multiprocessing
-    if _plotter is not None or "fork" not in multiprocessing.get_all_start_methods():
-        return
-    ctx = multiprocessing.get_context("fork")
-    here, there = ctx.Pipe()
-    proc = ctx.Process(target=_plot_in_child, args=(there, here), daemon=True)
-    try:
-        proc.start()
-    except OSError:
-        here.close()
-        there.close()
-        return
-    there.close()
-    _plotter = (proc, here)
+    if _plotter is None:
+        from .parent_watch import fork_child
+        _plotter = fork_child(_plot_in_child, duplex=True)
 
 
-def _plot_in_child(conn, parent_end):
-    parent_end.close()            # so that the parent's exit ends the wait below
+def _plot_in_child(conn):
     try:
-        _pyplot()
+        pyplot()
         conn.send(_draw_plots(*conn.recv()))
     except BaseException:         # noqa: BLE001 (the parent draws them itself)
         with contextlib.suppress(Exception):
@@ -89,7 +77,8 @@ def _plot_in_child(conn, parent_end):
         conn.close()
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (files only, no display)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -99,28 +88,22 @@ def _pyplot():
 def write_plots(folder, names, data, t_from):
     """surge velocity, heave, pitch, roll and oarlock forces over the last
     strokes: PNG files in ``folder``, their paths. Drawn by start_plotter's
-    child if one waits (and here if it fails)."""
+    child if one waits (and here if it fails, or does not answer within
+    PLOTTER_TIMEOUT)."""
     global _plotter
     child, _plotter = _plotter, None
     if child is not None:
         from .parent_watch import child_result
-        proc, conn = child
         with contextlib.suppress(OSError, ValueError):      # a child gone: drawn here
-            conn.send((folder, names, data, t_from))
-        if conn.poll(PLOTTER_TIMEOUT):
-            paths, _ = child_result(child)
-        else:                                                # a child stuck: drawn here
-            proc.kill()
-            conn.close()
-            proc.join()
-            paths = None
+            child[1].send((folder, names, data, t_from))
+        paths, _ = child_result(child, timeout=PLOTTER_TIMEOUT)
         if paths is not None:
             return paths
     return _draw_plots(folder, names, data, t_from)
 
 
 def _draw_plots(folder, names, data, t_from):
-    plt = _pyplot()
+    plt = pyplot()
     col = {n: i for i, n in enumerate(names)}
     sel = data[:, 0] >= t_from
     t = data[sel, 0]

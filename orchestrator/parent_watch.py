@@ -29,14 +29,46 @@ def watch_parent(parent, interval=INTERVAL):
     threading.Thread(target=watch, name="rowsim-parent-watch", daemon=True).start()
 
 
-def child_result(child):
-    """The one value a forked child (``(process, pipe)``) sends, and its exit code:
-    (value, exitcode), value None if it sent nothing (it failed, or died); the
-    pipe is closed and the child joined either way. The study forks such
-    helpers for a head start (orchestrator/study_evaluation.py, study_report.py)."""
+def fork_child(target, *args, duplex=False):
+    """``target(pipe, *args)`` in a forked daemon child, which sends its one
+    value through ``pipe`` (and, with ``duplex``, may first receive through it).
+    Returns the child, ``(process, pipe)``, for ``child_result``; None where
+    there is no fork or it fails (the caller then does the work itself). The
+    study forks such helpers for a head start (orchestrator/study_evaluation.py,
+    study_report.py), rowsim simulate for its plots (output.py)."""
+    import multiprocessing
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return None
+    ctx = multiprocessing.get_context("fork")
+    here, there = ctx.Pipe(duplex=duplex)
+    proc = ctx.Process(target=_child_main, args=(target, here, there, args), daemon=True)
+    try:
+        proc.start()
+    except OSError:
+        here.close()
+        there.close()
+        return None
+    there.close()
+    return proc, here
+
+
+def _child_main(target, here, there, args):
+    here.close()            # the parent's end: its exit then ends a wait on ``there``
+    target(there, *args)
+
+
+def child_result(child, timeout=None):
+    """The one value a forked child (``(process, pipe)``, ``fork_child``) sends,
+    and its exit code: (value, exitcode), value None if it sent nothing (it
+    failed, died, or sent nothing within ``timeout`` s, after which it is
+    killed); the pipe is closed and the child joined either way."""
     proc, pipe = child
     try:
-        value = pipe.recv()
+        if timeout is not None and not pipe.poll(timeout):
+            proc.kill()
+            value = None
+        else:
+            value = pipe.recv()
     except (EOFError, OSError):
         value = None
     finally:

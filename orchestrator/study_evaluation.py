@@ -99,26 +99,15 @@ def prepare_beside(scenario, keys, engine, meanwhile):
     runs here after ``meanwhile``; an error in ``meanwhile`` is ignored (what
     it prepares is done again when needed).
     """
-    import multiprocessing
     from . import batch
-    child = None
-    if "fork" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("fork")
-        here, there = ctx.Pipe(duplex=False)
-        proc = ctx.Process(target=_prepare_in_child, args=(scenario, keys, engine, there), daemon=True)
-        try:
-            proc.start()
-            child = (proc, here)
-        except OSError:
-            here.close()
-        there.close()
+    from .parent_watch import child_result, fork_child
+    child = fork_child(_prepare_in_child, scenario, keys, engine)
     try:
         meanwhile()
     except Exception:          # noqa: BLE001 (an optional head start)
         pass
     found = None
     if child is not None:
-        from .parent_watch import child_result
         found, _ = child_result(child)
     if found is None:
         prepare(scenario, keys, engine)
@@ -127,7 +116,7 @@ def prepare_beside(scenario, keys, engine, meanwhile):
         batch._CENTRE_ORBITS.update(found)
 
 
-def _prepare_in_child(scenario, keys, engine, pipe):
+def _prepare_in_child(pipe, scenario, keys, engine):
     from . import batch
     try:
         prepare(scenario, keys, engine)

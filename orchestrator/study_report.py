@@ -13,16 +13,11 @@ import os
 
 import numpy as np
 
+from .output import pyplot as _plt
+from .parent_watch import child_result, fork_child
 from .pce import Expansion, densities
 
 LABELS = {"mean_surge_velocity": "mean surge velocity V_X [m/s]", "energy_ratio": "energy ratio eta [-]"}
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def _save(fig, folder, name):
@@ -121,7 +116,7 @@ def write_report(folder, study, summary, expansions, samples_by_output, wall_tim
 
     # the last output's figures in a forked process while this one draws the
     # others (the figures are independent files; the report is written here)
-    child = _start_figures(figures, *outputs[-1]) if len(outputs) > 1 else None
+    child = fork_child(_draw_in_child, figures, *outputs[-1]) if len(outputs) > 1 else None
     figures_of = {out: figures(out, entry) for out, entry in outputs[:len(outputs) - (child is not None)]}
     if len(outputs) > len(figures_of):
         out, entry = outputs[-1]
@@ -154,24 +149,8 @@ def write_report(folder, study, summary, expansions, samples_by_output, wall_tim
     return path
 
 
-def _start_figures(figures, out, entry):
-    """figures(out, entry) in a forked child process, or None where there is no
-    fork (the caller then draws them itself). Returns (process, pipe end)."""
-    import multiprocessing
-    if "fork" not in multiprocessing.get_all_start_methods():
-        return None
-    ctx = multiprocessing.get_context("fork")
-    here, there = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_draw_in_child, args=(figures, out, entry, there), daemon=True)
-    try:
-        proc.start()
-    except OSError:
-        return None
-    there.close()
-    return proc, here
-
-
-def _draw_in_child(figures, out, entry, pipe):
+def _draw_in_child(pipe, figures, out, entry):
+    """figures(out, entry) in a forked child (parent_watch.fork_child), sent back."""
     try:
         pipe.send(figures(out, entry))
     except BaseException:       # noqa: BLE001 (the parent draws them again and meets the error)
@@ -182,6 +161,5 @@ def _finish_figures(child):
     """The child's list of figure paths, or None if it failed (or was never started)."""
     if child is None:
         return None
-    from .parent_watch import child_result
     got, exitcode = child_result(child)
     return got if exitcode == 0 else None

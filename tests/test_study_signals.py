@@ -168,3 +168,17 @@ def test_killed_study_leaves_nothing_running(study_file, tmp_path, executor, how
         assert r.returncode == 0, r.stderr
         assert f" {kept}/{SAMPLES} samples" in r.stderr.splitlines()[0], r.stderr
         assert stored(db_path) == SAMPLES
+
+
+def test_a_forked_helper_sends_its_value_or_is_killed_after_its_timeout():
+    """parent_watch.fork_child and child_result, which the study's centre and
+    report figures and rowsim simulate's plots use: the child's value and exit
+    code 0; a child that sends nothing gives None; one that hangs is killed
+    once the timeout passes."""
+    import time
+    from rowsim.parent_watch import child_result, fork_child
+    assert child_result(fork_child(lambda pipe, a, b: pipe.send(a + b), 40, 2)) == (42, 0)
+    assert child_result(fork_child(lambda pipe: None)) == (None, 0)
+    t = time.perf_counter()
+    value, code = child_result(fork_child(lambda pipe: time.sleep(60)), timeout=0.5)
+    assert (value, code) == (None, -9) and time.perf_counter() - t < 10
