@@ -12,10 +12,17 @@ stroke in the order the file lists them:
     stature = 1.94                   # m
     side = "port"                    # port, starboard or both (sweep boats; ignored for sculls)
     force_curve = "curves/ada.csv"   # a measured gate-force curve (relative to this file) ...
+    # interval = 2                   # (an EmPower export only: the interval to take the strokes from)
     # peak_force = 1300.0            # ... or a peak force, N, for the boat's polynomial curve
 
+Every force in a crew file is one oarlock's, as gate instruments measure it:
+a sculler's two oarlocks each carry it, so the seat's ``fx_max`` (the
+rower's peak, which components/oars.py shares between a sculler's two
+oarlocks) is twice a sculler's curve peak or ``peak_force``, and a sweep
+rower's once (``oarlocks_per_rower``).
+
 A measured curve (``read_force_curve``) is the horizontal gate force normal
-to the shaft against the oar angle over one drive, in one of two layouts:
+to the shaft against the oar angle over one drive, in one of three layouts:
 
 - generic: ``#`` comment lines (sources), then one header row naming the
   columns with their units, ``angle_deg,force_N`` and optionally
@@ -28,7 +35,11 @@ to the shaft against the oar angle over one drive, in one of two layouts:
   rower's channels, over one or more strokes: a column whose name holds
   "angle" (unit deg) and one whose name holds "force" (unit N or kgf), and
   optionally "time" (s). Rows with a NAN are dropped; the first drive (the
-  first minimum of the angle to the following maximum) is the curve.
+  first minimum of the angle to the following maximum) is the curve;
+- EmPower: the CSV export of NK's LiNK Logbook for an EmPower Oarlock, which
+  logs five numbers a stroke rather than samples: the curve through the
+  median stroke's catch, slip, peak force and its angle, wash and finish
+  (orchestrator/empower.py), of every stroke or of one ``interval``.
 
 Its catch and finish angles become the rower's (``seat.N.catch_angle``,
 ``seat.N.finish_angle``: the rower's slide is set so that the drive ends
@@ -59,6 +70,7 @@ import numpy as np
 
 from rowsim.components import build as _build, splines
 
+from . import empower
 from .errors import ScenarioError, UsageError
 from .scenario import read_toml, shown
 
@@ -165,12 +177,20 @@ def _columns(header, path, line, wanted):
     return out
 
 
-def read_force_curve(path):
-    """The ForceCurve of a generic or PowerLine gate-force file (module docstring)."""
+def read_force_curve(path, rig="sweep", interval=None):
+    """The ForceCurve of a generic, PowerLine or EmPower gate-force file
+    (module docstring). rig: the boat's, "scull" or "sweep" (an EmPower
+    export's slip and wash threshold); interval: an EmPower export's interval
+    to take the strokes from (None: every stroke)."""
     path = str(path)
     lines = _read_lines(path)
     if not lines:
         raise ScenarioError(path, None, "no header and no samples")
+    if empower.is_empower(lines):
+        return empower.profile_curve(empower.stroke_profile(lines, path, rig, interval), rig, path)
+    if interval is not None:
+        raise ScenarioError(path, None, "an interval is picked only from an EmPower export; "
+                                        "this file is a generic or PowerLine curve")
     line0, header = lines[0]
     names = [h.strip().lower() for h in header]
     if "angle_deg" in names or "force_n" in names:
@@ -280,7 +300,7 @@ def _first_drive(angle, force, where, times, path):
 
 
 # ------------------------------------------------------------- crew files
-ROWER_KEYS = {"name", "mass", "stature", "side", "force_curve", "peak_force"}
+ROWER_KEYS = {"name", "mass", "stature", "side", "force_curve", "interval", "peak_force"}
 CREW_KEYS = {"name", "cadence", "rower"}
 
 
@@ -349,8 +369,16 @@ def load_crew(path, rig="sweep"):
             f = r["force_curve"]
             if not isinstance(f, str) or not f:
                 raise ScenarioError(path, f"{key}.force_curve", f"expected a file name, got {shown(f)}")
-            curve = read_force_curve(os.path.join(folder, f))
+            interval = r.get("interval")
+            if interval is not None and (isinstance(interval, bool) or not isinstance(interval, int)
+                                         or interval < 1):
+                raise ScenarioError(path, f"{key}.interval", f"expected an interval number (1, 2, ...) "
+                                                             f"of the EmPower export, got {shown(interval)}")
+            curve = read_force_curve(os.path.join(folder, f), rig, interval)
         else:
+            if "interval" in r:
+                raise ScenarioError(path, f"{key}.interval", "an interval is picked only from an "
+                                                             "EmPower export (force_curve)")
             peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N")
         rowers.append(Rower(nm, mass, stature, side, peak, curve))
     return Crew(path, name, rowers, cadence)
@@ -407,17 +435,25 @@ def check_order(scenario, crew, order, given=True):
                              f"seat {seat} is {s}" + ("" if given else "; give --order"))
 
 
+def oarlocks_per_rower(scenario):
+    """2 for a sculling boat, 1 for a sweep boat: a crew file's forces are one
+    oarlock's (as gate instruments measure them), the seat's fx_max the
+    rower's, shared by a sculler's two oarlocks (components/oars.py)."""
+    return 2.0 if scenario["boat"]["rig"] == "scull" else 1.0
+
+
 def rower_values(scenario, rower, curves):
     """The per-seat scenario values of one rower: mass kg, peak force N, stature m,
     catch and finish angles deg, and curve_c, the weight of the crew's curve c
     (components/oars.py: 1 for the rower's own, 0 for the others)."""
     weights = {f"curve_{c}": float(rower.curve is curve) for c, curve in enumerate(curves)}
+    gates = oarlocks_per_rower(scenario)
     if rower.curve is not None:
         c = rower.curve
-        return {"mass": rower.mass, "fx_max": c.peak, "stature": rower.stature,
+        return {"mass": rower.mass, "fx_max": gates * c.peak, "stature": rower.stature,
                 "catch_angle": c.catch_angle, "finish_angle": c.finish_angle, **weights}
     catch = scenario["technique"]["catch_angle"]
-    return {"mass": rower.mass, "fx_max": rower.peak_force, "stature": rower.stature,
+    return {"mass": rower.mass, "fx_max": gates * rower.peak_force, "stature": rower.stature,
             "catch_angle": catch,
             "finish_angle": float(_build.default_finish_angle(scenario, catch, rower.stature)),
             **weights}

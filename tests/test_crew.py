@@ -16,7 +16,7 @@ import rowsim
 from rowsim import api, crew as crew_mod, lineups
 from rowsim.cli import main
 from rowsim.components import build, oars
-from rowsim.paths import M4_RACE as M4, STUDIES
+from rowsim.paths import LW1X_RACE as LW1X, M4_RACE as M4, STUDIES
 
 CREW = os.path.join(STUDIES, "m4_crew.toml")
 STEPS = 30        # steps a stroke: a short batched run is enough to compare orders
@@ -77,27 +77,38 @@ def test_mirrored_sweep_crew_mirrors_the_steering_moment(tmp_path):
 
 def polynomial_curve_file(sc, path, samples=600):
     """The boat's polynomial drive curve sampled at the oar angles its
-    kinematics give (seat 1), written in the generic layout."""
+    kinematics give (seat 1), written in the generic layout: one oarlock's
+    force (a sculler's two oarlocks share the seat's fx_max)."""
     b = api.build_boat(sc)
     d = float(b.rowers.drive_fraction)
     s = np.linspace(0.0, 1.0, samples)
     angle = b.rowers.phase_moments(s * d)["oar_angle"][:, 0] / build.DEG
     t = sc["technique"]
     force = oars.drive_force(s * b.drive_time, b.drive_time, t["fx_max"], t["peak_fraction"])
+    force = force / crew_mod.oarlocks_per_rower(sc)
     force[0] = force[-1] = 0.0
     with open(path, "w") as fh:
         fh.write("angle_deg,force_N\n")
         fh.writelines(f"{float(a)!r},{float(f)!r}\n" for a, f in zip(angle, force))
 
 
-def test_measured_curve_sampled_from_the_polynomial_gives_its_speed(tmp_path):
-    sc = rowsim.load_scenario(M4, technique__force_direction="shaft-normal")
+@pytest.mark.parametrize("boat, names", [(M4, "ABCD"), (LW1X, "A")])
+def test_measured_curve_sampled_from_the_polynomial_gives_its_speed(tmp_path, boat, names):
+    """A crew file's forces are one oarlock's: a sculler's curve and peak force
+    count twice towards the seat's fx_max, a sweep rower's once."""
+    sc = rowsim.load_scenario(boat, technique__force_direction="shaft-normal")
+    t = sc["technique"]
     polynomial_curve_file(sc, tmp_path / "poly.csv")
+    mass, stature = sc["crew"]["mass"], sc["crew"]["stature"]
+    gate = t["fx_max"] / crew_mod.oarlocks_per_rower(sc)
     measured = api.load_crew(write(tmp_path, "measured.toml", "".join(
-        rower(n, force_curve="poly.csv") for n in "ABCD")), sc)
-    plain = api.load_crew(write(tmp_path, "plain.toml", "".join(rower(n) for n in "ABCD")), sc)
-    assert measured.rowers[0].curve.catch_angle == pytest.approx(sc["technique"]["catch_angle"], abs=1e-9)
-    V = [lineups.evaluate_orders(sc, c, [[0, 1, 2, 3]], steps_per_stroke=STEPS)["mean_surge_velocity"][0]
+        rower(n, mass, stature, force_curve="poly.csv") for n in names)), sc)
+    plain = api.load_crew(write(tmp_path, "plain.toml", "".join(
+        rower(n, mass, stature, peak_force=gate) for n in names)), sc)
+    assert measured.rowers[0].curve.catch_angle == pytest.approx(t["catch_angle"], abs=1e-9)
+    for c in (measured, plain):
+        assert crew_mod.crew_scenario(sc, c)["seat"]["1"]["fx_max"] == pytest.approx(t["fx_max"], rel=1e-5)
+    V = [lineups.evaluate_orders(sc, c, [list(range(len(names)))], steps_per_stroke=STEPS)["mean_surge_velocity"][0]
          for c in (measured, plain)]
     assert np.all(np.isfinite(V))
     assert abs(V[0] - V[1]) <= 1e-6, V

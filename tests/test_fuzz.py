@@ -235,12 +235,21 @@ def lw1x_curve_bytes():
     s = np.linspace(0.0, 1.0, 40)
     angle = b.rowers.phase_moments(s * float(b.rowers.drive_fraction))["oar_angle"][:, 0] / build.DEG
     t = sc["technique"]
-    force = oars.drive_force(s * b.drive_time, b.drive_time, t["fx_max"], t["peak_fraction"])
-    return ("# the LW1x's polynomial curve at its own oar angles (tests/test_fuzz.py)\nangle_deg,force_N\n"
+    force = oars.drive_force(s * b.drive_time, b.drive_time, t["fx_max"] / 2.0, t["peak_fraction"])
+    return ("# the LW1x's polynomial curve at its own oar angles, one oarlock's (tests/test_fuzz.py)\n"
+            "angle_deg,force_N\n"
             + "".join(f"{a:.4f},{f:.3f}\n" for a, f in zip(angle, force))).encode()
 
 
 CURVE = lw1x_curve_bytes()
+
+# the same rower's drive as an NK EmPower export (orchestrator/empower.py): the
+# LW1x's arc, eight strokes of LiNK's per-stroke table
+EMPOWER = ("Session Information:,,,,Device Information:\n\nName:,fuzz,,,Model:,SpeedCoach GPS Pro\n\n"
+           "Per-Stroke Data:\n\nInterval,Stroke Rate,Power,Catch,Slip,Finish,Wash,Force Avg,Force Max,"
+           "Max Force Angle\n(Interval),(SPM),(Watts),(Degrees),(Degrees),(Degrees),(Degrees),(Newtons),"
+           "(Newtons),(Degrees)\n" + "".join(f"1,30,300,{-62 + d},{4 + d % 2},{26 - d},{8 + d},290,{550 + 10 * d},"
+                                               f"{-20 + d}\n" for d in (-2, 1, 0, -1, 2, 0, 1, -1))).encode()
 
 
 def crew_case(capsys, bases, crew, curve, what):
@@ -307,6 +316,12 @@ def test_fuzz_crew_file(capsys, bases, mutant):
 @given(mutant=fuzzing.csv_mutant(CURVE))
 def test_fuzz_force_curve(capsys, bases, mutant):
     crew_case(capsys, bases, LW1X_CREW, mutant[0], "force curve: " + mutant[1])
+
+
+@settings(max_examples=CREW_EXAMPLES)
+@given(mutant=fuzzing.csv_mutant(EMPOWER))
+def test_fuzz_empower_export(capsys, bases, mutant):
+    crew_case(capsys, bases, LW1X_CREW, mutant[0], "EmPower export: " + mutant[1])
 
 
 # ------------------------------------------------------------------ studies

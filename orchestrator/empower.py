@@ -1,0 +1,223 @@
+"""A rower's drive curve from an NK EmPower Oarlock export (LiNK Logbook CSV).
+
+The EmPower Oarlock (Nielsen-Kellerman with BioRow) logs no force samples
+but five numbers a stroke, and NK draws the stroke from them as its "Stroke
+Profile" (nksports.com, knowledge base, "Tell me about stroke profile"):
+
+- ``Catch`` and ``Finish``: the oar angle at the catch and at the finish
+  (deg, zero normal to the boat, negative towards the stern: rowsim's
+  convention);
+- ``Slip``: the angle from the catch until the gate force first reaches a
+  threshold, and ``Wash``: the angle from where it last falls below it to
+  the finish (deg). The threshold is 100 N for sculling and 200 N for sweep
+  oars (NK knowledge base, "You have defined wash and slip by a specific
+  force on the blade (100N for sculling; 200N for sweep)", after Kleshnev's
+  BioRow practice);
+- ``Force Max`` (N) and ``Max Force Angle`` (deg; ``Force Max Angle`` in
+  LiNK 1.x exports): the peak gate force and the oar angle where it occurs.
+
+LiNK Logbook writes a session as a CSV file of sections (session, device and
+oarlock information, summaries, then the per-stroke table, "Per-Stroke
+Data:" in LiNK 2.x and "Session Detail Data:" in LiNK 1.x), each table a
+header row of names and a row of units in parentheses, ``---`` where a
+stroke has no value. ``read_empower`` finds the per-stroke table by its
+header, keeps the strokes with all five values whose peak force exceeds the
+threshold (of one ``Interval`` of the session if asked: pick the piece at
+race pace), and takes the median of each value over them: the typical
+stroke, as NK's and rowsandall.com's profile charts draw it. The curve is
+the monotone cubic (PCHIP, scipy) through the profile's five points
+
+    (catch, 0), (catch + slip, T), (peak angle, F_max), (finish - wash, T), (finish, 0),
+
+which rises and falls once, peaks at the measured angle with the measured
+force and is zero at both ends. Between the points it is an interpolation,
+not a measurement: five numbers do not fix a curve's fullness (NK's
+``Force Avg`` would, but its averaging, over the drive's time or its angle,
+is not stated in what was read, so it is not used).
+
+>>> rows = [["Interval", "Catch", "Slip", "Finish", "Wash", "Force Max", "Max Force Angle"],
+...         ["(Interval)", "(Degrees)", "(Degrees)", "(Degrees)", "(Degrees)", "(Newtons)", "(Degrees)"]]
+>>> rows += [["1", "-60", "5", "40", "12", "600", "-15"]] * 5
+>>> lines = list(enumerate(rows, start=1))
+>>> c = profile_curve(stroke_profile(lines, "x.csv", "scull"), "scull", "x.csv")
+>>> c.catch_angle, c.finish_angle, c.peak
+(-60.0, 40.0, 600.0)
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ScenarioError
+from .scenario import shown
+
+# N: the gate force that starts the slip and ends the wash (NK knowledge base,
+# nksports.com/faqs/question/view/id/243)
+THRESHOLD = {"scull": 100.0, "sweep": 200.0}
+LBF = 4.4482216152605      # N per pound-force (NIST SP 811)
+MIN_STROKES = 5
+SAMPLES = 81               # points of the interpolated curve handed to the drive law (and the five)
+
+# role: (the header names that carry it, needed)
+COLUMNS = {
+    "interval": (("interval",), False),
+    "catch": (("catch",), True),
+    "slip": (("slip",), True),
+    "finish": (("finish",), True),
+    "wash": (("wash",), True),
+    "peak": (("force max",), True),
+    "peak_angle": (("max force angle", "force max angle"), True),
+}
+ANGLES = ("catch", "slip", "finish", "wash", "peak_angle")
+
+
+@dataclass
+class StrokeProfile:
+    """The median stroke of an export: angles in deg, peak force in N."""
+    catch: float
+    slip: float
+    finish: float
+    wash: float
+    peak: float
+    peak_angle: float
+    strokes: int           # how many strokes the medians are over
+    line: int              # the header's line, for messages
+
+
+SECTIONS = ("per-stroke data:", "session detail data:")   # LiNK 2.x, LiNK 1.x
+
+
+def is_empower(lines):
+    """Whether the parsed CSV lines ((number, cells), as crew._read_lines gives
+    them) are an EmPower export: LiNK's first section, a per-stroke section,
+    or a per-stroke header."""
+    first = lines[0][1][0].strip().lower() if lines else ""
+    return (first == "session information:" or _section(lines) is not None
+            or _header(lines) is not None)
+
+
+def _section(lines):
+    for k, (line, cells) in enumerate(lines):
+        if cells[0].strip().lower() in SECTIONS:
+            return k
+    return None
+
+
+def _header(lines):
+    """The index of the per-stroke header: the row after LiNK's per-stroke
+    section title, or (a table cut out of an export) the first row naming
+    Catch, Slip, Finish and Wash."""
+    k = _section(lines)
+    if k is not None:
+        return k + 1 if k + 1 < len(lines) else None
+    for k, (line, cells) in enumerate(lines):
+        if {"catch", "slip", "finish", "wash"} <= {c.strip().lower() for c in cells}:
+            return k
+    return None
+
+
+def stroke_profile(lines, path, rig, interval=None):
+    """The median StrokeProfile of the export's per-stroke table (module
+    docstring); ``interval``: keep only that interval's strokes."""
+    k = _header(lines)
+    if k is None:
+        raise ScenarioError(path, None, "an EmPower export without its per-stroke table "
+                                        "('Per-Stroke Data:' and a header with Catch, Slip, Finish, Wash)")
+    line0, header = lines[k]
+    names = [h.strip().lower() for h in header]
+    cols = {}
+    for role, (accepted, needed) in COLUMNS.items():
+        hits = [i for i, n in enumerate(names) if n in accepted]
+        if len(hits) > 1:
+            raise ScenarioError(path, f"line {line0}", f"more than one {header[hits[0]].strip()} column")
+        if hits:
+            cols[role] = hits[0]
+        elif needed:
+            raise ScenarioError(path, f"line {line0}", f"no {' or '.join(accepted)} column in the "
+                                                       "EmPower per-stroke header")
+    if interval is not None and "interval" not in cols:
+        raise ScenarioError(path, f"line {line0}", "no Interval column, so no interval can be picked")
+    if k + 1 >= len(lines):
+        raise ScenarioError(path, f"line {line0}", "the per-stroke header has no units row after it")
+    line1, units = lines[k + 1]
+    scale = 1.0
+    for role, c in cols.items():
+        unit = units[c].strip().strip("()").lower() if c < len(units) else ""
+        if role in ANGLES and unit not in ("degrees", "deg"):
+            raise ScenarioError(path, f"line {line1}", f"{header[c].strip()} unit {shown(unit)}: "
+                                                       "expected (Degrees)")
+        if role == "peak":
+            if unit in ("newtons", "n"):
+                scale = 1.0
+            elif unit in ("pounds", "lbs", "lb", "lbf"):
+                scale = LBF
+            else:
+                raise ScenarioError(path, f"line {line1}", f"Force Max unit {shown(unit)}: "
+                                                           "expected (Newtons) or (Pounds)")
+    threshold = THRESHOLD[rig]
+    width = max(cols.values()) + 1
+    kept = []
+    for line, cells in lines[k + 2:]:
+        if len(cells) < width or not any(cells[c].strip() for c in cols.values()):
+            break                          # the table has ended (a new section or blank row)
+        text = {role: cells[c].strip() for role, c in cols.items()}
+        if any(t in ("---", "") for t in text.values()):
+            continue                       # a stroke the oarlock left without a value
+        v = {}
+        for role, t in text.items():
+            try:
+                v[role] = float(t)
+            except ValueError:
+                raise ScenarioError(path, f"line {line}", f"{header[cols[role]].strip()}: "
+                                                          f"not a number: {shown(t)}") from None
+            if not math.isfinite(v[role]):
+                raise ScenarioError(path, f"line {line}", f"{header[cols[role]].strip()} must be "
+                                                          f"finite, got {shown(t)}")
+        if interval is not None and v["interval"] != interval:
+            continue
+        if v["peak"] * scale <= threshold:
+            continue                       # no drive above the threshold: paddling or a pause
+        kept.append(v)
+    where = f"interval {interval:g}" if interval is not None else "the export"
+    if len(kept) < MIN_STROKES:
+        raise ScenarioError(path, f"line {line0}", f"{len(kept)} strokes of {where} with every value "
+                                                   f"and a peak above {threshold:g} N; at least "
+                                                   f"{MIN_STROKES} needed")
+    med = {role: float(np.median([s[role] for s in kept])) for role in COLUMNS if role in cols}
+    return StrokeProfile(med["catch"], med["slip"], med["finish"], med["wash"], med["peak"] * scale,
+                         med["peak_angle"], len(kept), line0)
+
+
+def profile_points(profile, rig):
+    """The profile's five (angle deg, force N) points, catch to finish."""
+    p, T = profile, THRESHOLD[rig]
+    return (np.array([p.catch, p.catch + p.slip, p.peak_angle, p.finish - p.wash, p.finish]),
+            np.array([0.0, T, p.peak, T, 0.0]))
+
+
+def profile_curve(profile, rig, path):
+    """The ForceCurve (orchestrator/crew.py) of a StrokeProfile: the PCHIP
+    through its five points, sampled at SAMPLES angles, normalised to peak 1."""
+    from scipy.interpolate import PchipInterpolator
+
+    from .crew import ForceCurve
+
+    angle, force = profile_points(profile, rig)
+    where = f"line {profile.line}"
+    if any(abs(a) > 90.0 for a in (profile.catch, profile.finish)):
+        raise ScenarioError(path, where, f"median catch {profile.catch:g} / finish {profile.finish:g} "
+                                         "deg beyond +-90 deg")
+    if not profile.catch < 0.0 < profile.finish:
+        raise ScenarioError(path, where, f"the median drive must run from a catch below 0 to a finish "
+                                         f"above 0 deg, got {profile.catch:g} .. {profile.finish:g} deg")
+    if not np.all(np.diff(angle) > 0.0):
+        raise ScenarioError(path, where, "the median stroke is no profile: catch + slip, peak force "
+                                         "angle and finish - wash must increase ("
+                                         + ", ".join(f"{a:g}" for a in angle) + " deg)")
+    theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)   # the points themselves too
+    f = PchipInterpolator(angle, force)(theta)
+    f[0] = f[-1] = 0.0
+    u = (theta - theta[0]) / (theta[-1] - theta[0])
+    return ForceCurve(path, float(angle[0]), float(angle[-1]), float(profile.peak), u, f / profile.peak)

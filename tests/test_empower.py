@@ -1,0 +1,147 @@
+"""A rower's drive curve from an NK EmPower Oarlock export (orchestrator/empower.py):
+the curve passes through the five points of the median stroke, the strokes
+are picked as documented (complete, above the threshold, of one interval),
+the threshold follows the rig, the same curve in the generic layout rows the
+same boat speed, and bad exports exit 2 naming the file and the line."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+from rowsim import crew as crew_mod, empower
+from rowsim.cli import main
+from rowsim.paths import M4_RACE as M4, STUDIES
+
+EXAMPLE = os.path.join(STUDIES, "crews", "cal_empower.csv")
+
+HEADER = ("Interval,Stroke Rate,Total Strokes,Power,Catch,Slip,Finish,Wash,Force Avg,Work,Force Max,"
+          "Max Force Angle\n(Interval),(SPM),(Strokes),(Watts),(Degrees),(Degrees),(Degrees),(Degrees),"
+          "(Newtons),(Joules),(Newtons),(Degrees)\n")
+
+
+def export(strokes, header=HEADER, section="Per-Stroke Data:"):
+    """An export in LiNK's layout: stroke = (interval, catch, slip, finish, wash, peak, peak angle)."""
+    rows = "".join(f"{i},36,{k},500,{c},{s},{f},{w},600,900,{p},{a}\n"
+                   for k, (i, c, s, f, w, p, a) in enumerate(strokes, start=1))
+    return ("Session Information:,,,,Device Information:\n\nName:,test,,,Model:,SpeedCoach GPS Pro\n\n"
+            + section + "\n\n" + header + rows)
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def curve_at(curve, angle):
+    """The curve's force (N) at oar angles (deg), through its drive-law spline."""
+    from rowsim.components import splines
+    knots, coef = curve.spline
+    u = (np.asarray(angle) - curve.catch_angle) / (curve.finish_angle - curve.catch_angle)
+    return curve.peak * splines.evaluate(coef, knots, u)
+
+
+def test_the_curve_passes_through_the_median_stroke_and_the_rig_sets_the_threshold(tmp_path):
+    strokes = [(1, -60 + d, 5, 40 - d, 12, 1000 + 10 * d, -15) for d in (-2, -1, 0, 1, 2)]
+    path = write(tmp_path, "e.csv", export(strokes))
+    for rig, threshold in (("scull", 100.0), ("sweep", 200.0)):
+        c = crew_mod.read_force_curve(path, rig)
+        assert (c.catch_angle, c.finish_angle, c.peak) == (-60.0, 40.0, 1000.0)
+        F = curve_at(c, [-60.0, -55.0, -15.0, 28.0, 40.0])
+        assert np.allclose(F, [0.0, threshold, 1000.0, threshold, 0.0], atol=1e-6)
+        inside = np.linspace(-60.0, 40.0, 401)
+        f = curve_at(c, inside)
+        assert f.max() <= 1000.0 + 1e-6 and f.min() >= -1e-6        # one rise, one fall: no overshoot
+        assert np.all(np.diff(f[inside <= -15.0]) >= -1e-9) and np.all(np.diff(f[inside >= -15.0]) <= 1e-9)
+
+
+def test_strokes_are_picked_complete_above_the_threshold_and_by_interval(tmp_path):
+    piece = [(2, -55, 4, 33, 10, p, -12) for p in (1200, 1250, 1300, 1210, 1290, 1270)]
+    text = export([(1, -40, 3, 25, 8, 450, -5)] * 7 + piece + [(2, -70, 9, 45, 20, 150, 0)] * 4)
+    text = text.replace("\n2,36,8,500,-55,4,33,10,600,900,1200,-12\n", "\n2,36,8,500,-55,---,33,---,600,900,1200,-12\n")
+    path = write(tmp_path, "e.csv", text)
+    c = crew_mod.read_force_curve(path, "sweep", 2)
+    # the stroke without slip and wash is dropped, and the four strokes below 200 N: the median of
+    # 1250, 1300, 1210, 1290, 1270
+    assert (c.catch_angle, c.finish_angle, c.peak) == (-55.0, 33.0, 1270.0)
+    assert crew_mod.read_force_curve(path, "sweep", 1).peak == 450.0
+    assert crew_mod.read_force_curve(path, "sweep").peak == 450.0          # 7 paddle strokes, 5 piece strokes
+    # as a scull (100 N) the four weak strokes count too: the median of 150 x 4 and the five
+    assert crew_mod.read_force_curve(path, "scull", 2).peak == 1210.0
+
+
+def test_link_1_exports_and_pound_forces_read_alike(tmp_path):
+    strokes = [(1, -58, 4, 36, 11, 900, -10)] * 6
+    new = crew_mod.read_force_curve(write(tmp_path, "a.csv", export(strokes)), "scull")
+    old_header = HEADER.replace("Max Force Angle", "Force Max Angle")
+    old = crew_mod.read_force_curve(write(tmp_path, "b.csv", export(strokes, old_header, "Session Detail Data:")),
+                                    "scull")
+    assert (old.catch_angle, old.peak) == (new.catch_angle, new.peak) and np.allclose(old.values, new.values)
+    pounds = export([(1, -58, 4, 36, 11, 900 / empower.LBF, -10)] * 6,
+                    HEADER.replace("(Newtons),(Degrees)\n", "(Pounds),(Degrees)\n"))
+    assert crew_mod.read_force_curve(write(tmp_path, "c.csv", pounds), "scull").peak == pytest.approx(900.0)
+
+
+def test_an_empower_rower_rows_as_the_same_curve_in_the_generic_layout(tmp_path, capsys):
+    c = crew_mod.read_force_curve(EXAMPLE, "sweep", 2)
+    angle = c.catch_angle + c.knots * (c.finish_angle - c.catch_angle)
+    generic = "angle_deg,force_N\n" + "".join(f"{float(a)!r},{float(f)!r}\n" for a, f in zip(angle, c.values * c.peak))
+    write(tmp_path, "cal.csv", generic)
+    runs = {}
+    for name, curve in (("empower", f'force_curve = "{EXAMPLE}"\ninterval = 2\n'),
+                        ("generic", 'force_curve = "cal.csv"\n')):
+        text = "".join(f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+                       + (curve if n == "Cal" else "peak_force = 1300.0\n") for n in ("Ann", "Bo", "Cal", "Di"))
+        code, out, err = run(capsys, "simulate", M4, "--crew", write(tmp_path, f"{name}.toml", text),
+                             "--engine", "batch")
+        assert code == 0, err
+        runs[name] = json.loads(out)["mean_surge_velocity"]
+    assert 4.0 < runs["empower"] < 6.5
+    assert runs["empower"] == pytest.approx(runs["generic"], abs=1e-9)
+
+
+@pytest.mark.parametrize("change, needle", [
+    (lambda t: t.replace(",Force Max,", ",Force Peak,"), "no force max column"),
+    (lambda t: t.replace("(Newtons),(Degrees)\n", "(Kilograms),(Degrees)\n"), "Force Max unit"),
+    (lambda t: t.replace("(Degrees),(Degrees),(Degrees)", "(Radians),(Degrees),(Degrees)", 1), "expected (Degrees)"),
+    (lambda t: t.replace(",-60,5,", ",-60,five,", 1), "not a number"),
+    (lambda t: t.replace(",-60,5,", ",-60,nan,", 1), "must be finite"),
+    (lambda t: t.replace(",-15\n", ",-59\n"), "no profile"),
+    (lambda t: t.replace(",40,12,", ",-5,12,"), "finish above 0"),
+    (lambda t: t.replace(",1000,", ",150,"), "strokes of the export"),
+])
+def test_bad_exports_exit_2_naming_the_file_and_the_line(tmp_path, capsys, change, needle):
+    text = change(export([(1, -60, 5, 40, 12, 1000, -15)] * 5))
+    write(tmp_path, "e.csv", text)
+    crew = write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + ('force_curve = "e.csv"\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert err.count("\n") == 1 and "e.csv: line " in err and needle in err, err
+
+
+@pytest.mark.parametrize("curve, interval, needle", [
+    ("e.csv", "3", "0 strokes of interval 3"),
+    ("e.csv", '"2"', "rower[1].interval: expected an interval number"),
+    ("e.csv", "0", "rower[1].interval: expected an interval number"),
+    ("g.csv", "1", "g.csv: an interval is picked only from an EmPower export"),
+    (None, "1", "rower[1].interval: an interval is picked only from an EmPower export"),
+])
+def test_a_bad_interval_exits_2(tmp_path, capsys, curve, interval, needle):
+    write(tmp_path, "e.csv", export([(1, -60, 5, 40, 12, 1000, -15)] * 5))
+    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
+                                                             for a in range(-60, 41, 5)))
+    first = (f'force_curve = "{curve}"\n' if curve else "peak_force = 1300.0\n") + f"interval = {interval}\n"
+    crew = write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + (first if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
+    assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
