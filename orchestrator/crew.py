@@ -187,7 +187,8 @@ def read_force_curve(path, rig="sweep", interval=None):
     if not lines:
         raise ScenarioError(path, None, "no header and no samples")
     if empower.is_empower(lines):
-        return empower.profile_curve(empower.stroke_profile(lines, path, rig, interval), rig, path)
+        return ForceCurve(path, *empower.profile_curve(empower.stroke_profile(lines, path, rig, interval),
+                                                       rig, path))
     if interval is not None:
         raise ScenarioError(path, None, "an interval is picked only from an EmPower export; "
                                         "this file is a generic or PowerLine curve")

@@ -39,9 +39,9 @@ is not stated in what was read, so it is not used).
 ...         ["(Interval)", "(Degrees)", "(Degrees)", "(Degrees)", "(Degrees)", "(Newtons)", "(Degrees)"]]
 >>> rows += [["1", "-60", "5", "40", "12", "600", "-15"]] * 5
 >>> lines = list(enumerate(rows, start=1))
->>> c = profile_curve(stroke_profile(lines, "x.csv", "scull"), "scull", "x.csv")
->>> c.catch_angle, c.finish_angle, c.peak
-(-60.0, 40.0, 600.0)
+>>> catch, finish, peak, u, g = profile_curve(stroke_profile(lines, "x.csv", "scull"), "scull", "x.csv")
+>>> catch, finish, peak, float(g.max())
+(-60.0, 40.0, 600.0, 1.0)
 """
 from __future__ import annotations
 
@@ -198,11 +198,10 @@ def profile_points(profile, rig):
 
 
 def profile_curve(profile, rig, path):
-    """The ForceCurve (orchestrator/crew.py) of a StrokeProfile: the PCHIP
-    through its five points, sampled at SAMPLES angles, normalised to peak 1."""
+    """The drive curve of a StrokeProfile, as crew.ForceCurve takes it: (catch
+    deg, finish deg, peak N, arc fractions u, shape g(u)), the PCHIP through
+    the five points sampled at SAMPLES angles and at the points, peak 1."""
     from scipy.interpolate import PchipInterpolator
-
-    from .crew import ForceCurve
 
     angle, force = profile_points(profile, rig)
     where = f"line {profile.line}"
@@ -220,4 +219,4 @@ def profile_curve(profile, rig, path):
     f = PchipInterpolator(angle, force)(theta)
     f[0] = f[-1] = 0.0
     u = (theta - theta[0]) / (theta[-1] - theta[0])
-    return ForceCurve(path, float(angle[0]), float(angle[-1]), float(profile.peak), u, f / profile.peak)
+    return float(angle[0]), float(angle[-1]), float(profile.peak), u, f / profile.peak
