@@ -74,20 +74,71 @@ def regenerate_hint(boat_file):
     return f"regenerate it with `rowsim hull {boat_file}`"
 
 
+MAX_BYTES = 50_000_000        # a coefficient file is about 100 kB; a larger one is not one
+
+
 def read(path, boat_file):
-    """The parsed data file at ``path``; a missing, unreadable or foreign one raises
+    """The parsed data file at ``path``, its coefficient arrays checked
+    (``check_arrays``); a missing, unreadable, foreign or malformed one raises
     ValueError (the message tells how to regenerate it from ``boat_file``)."""
     try:
-        with open(path) as fh:
-            data = json.load(fh)
+        if os.path.exists(path) and not os.path.isfile(path):
+            raise ValueError(f"{path} is not a file; " + regenerate_hint(boat_file))
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_BYTES + 1)
+        if len(raw) > MAX_BYTES:
+            raise ValueError(f"{path} is larger than {MAX_BYTES // 1_000_000} MB, so not a coefficient "
+                             "file; " + regenerate_hint(boat_file))
+        data = json.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise ValueError(f"no coefficient file {path}; " + regenerate_hint(boat_file)) from None
-    except (OSError, ValueError) as exc:
+    except ValueError as exc:
+        if str(exc).startswith(path):
+            raise
+        raise ValueError(f"cannot read coefficient file {path} ({exc}); "
+                         + regenerate_hint(boat_file)) from None
+    except OSError as exc:
         raise ValueError(f"cannot read coefficient file {path} ({exc}); "
                          + regenerate_hint(boat_file)) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ValueError(f"{path} is not a {FORMAT} file; " + regenerate_hint(boat_file))
+    check_arrays(data, path, boat_file)
     return data
+
+
+def check_arrays(data, path, boat_file):
+    """ValueError naming the key unless the file's arrays are what the engines
+    read: ``frequencies`` (n >= 2, positive, ascending) and ``cadences`` (n,
+    positive), ``added_mass`` and ``radiation_damping`` (n, 6, 6), all finite,
+    and ``boat_file`` a name."""
+    def bad(key, what):
+        return ValueError(f"{os.path.basename(path)}: {key}: {what}; " + regenerate_hint(boat_file))
+
+    if "boat_file" in data and not (isinstance(data["boat_file"], str) and data["boat_file"]):
+        raise bad("boat_file", "expected the boat file's name")
+    arrays = {}
+    for key, shape in (("frequencies", (None,)), ("cadences", (None,)),
+                       ("added_mass", (None, 6, 6)), ("radiation_damping", (None, 6, 6))):
+        if key not in data:
+            raise bad(key, "missing key")
+        try:
+            a = np.asarray(data[key], dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise bad(key, "expected an array of numbers") from None
+        if a.ndim != len(shape) or any(want is not None and n != want for n, want in zip(a.shape, shape)):
+            raise bad(key, f"expected an array of shape ({', '.join('n' if w is None else str(w) for w in shape)}), "
+                           f"got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise bad(key, "every value must be finite")
+        arrays[key] = a
+    n = len(arrays["frequencies"])
+    if n < 2 or any(len(arrays[k]) != n for k in arrays):
+        raise bad("frequencies", f"at least two frequencies, and as many cadences and 6 x 6 matrices "
+                                 f"({', '.join(f'{k} {len(v)}' for k, v in arrays.items())})")
+    if not (np.all(arrays["frequencies"] > 0.0) and np.all(np.diff(arrays["frequencies"]) > 0.0)):
+        raise bad("frequencies", "must be positive and ascending")
+    if not np.all(arrays["cadences"] > 0.0):
+        raise bad("cadences", "must be positive")
 
 
 def mismatches(data, sc):
@@ -136,7 +187,12 @@ def write(data, path):
             data.get("hull_parameters", {})):
         raise ValueError(f"not a {FORMAT} file with a hull record matching its sha256")
     tmp = path + ".tmp"
-    with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=1)
-        fh.write("\n")
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w") as fh:
+            json.dump(data, fh, indent=1)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.isfile(tmp):
+            os.remove(tmp)            # nothing half-written is left beside the file
+        raise

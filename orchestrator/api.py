@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import drive_time, scenario as _scenario
-from .errors import NUMERICAL_ERRORS, ScenarioError, UsageError, numerical_failure
+from .errors import NUMERICAL_ERRORS, ScenarioError, UsageError, check_headway, numerical_failure
 
 ENGINES = ("reference", "cosim")
 
@@ -330,7 +330,7 @@ def simulate(scenario_or_path, engine="reference", *, overrides=None, master="ja
         "rms_rotational_velocity": perf["rms_rotational_velocity"],
     }
     result["wall_time"] = time.perf_counter() - wall
-    return SimulationResult(result, "reference", sc, b, system, run)
+    return SimulationResult(check_headway(result), "reference", sc, b, system, run)
 
 
 def _blade_shares(result):
@@ -374,8 +374,7 @@ def _simulate_water_drive(sc, progress=None):
 
 def _simulate_cosim(scenario_or_path, values, master, step, ssp, progress, parameter_set=None):
     from . import cosim
-    if step is not None and not (step > 0 and np.isfinite(step)):
-        raise UsageError(f"--step must be a positive number of seconds, got {step}")
+    cosim.check_step(step)
     wall = time.perf_counter()
     sc = None
     tmp = tempfile.mkdtemp(prefix="rowsim-cosim-")
@@ -400,7 +399,7 @@ def _simulate_cosim(scenario_or_path, values, master, step, ssp, progress, param
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     result["wall_time"] = time.perf_counter() - wall
-    return SimulationResult(result, "cosim", sc)
+    return SimulationResult(check_headway(result), "cosim", sc)
 
 
 def _default_set(path):
@@ -552,7 +551,7 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
                "engine": "batch", "steps_per_stroke": lineup_mod.STEPS_PER_STROKE,
                **({"drive": "water", "drive_time": float(m["drive_time"][0])} if drive == "water" else {}),
                "wall_time": time.perf_counter() - wall}
-    return SimulationResult(metrics, "batch", sc)
+    return SimulationResult(check_headway(metrics), "batch", sc)
 
 
 def lineup(scenario, crew, *, workers=None, progress=None, drive="measured") -> dict:
@@ -740,7 +739,8 @@ def run_race(scenario_or_path, plan=None, *, engine="batch", distance=None, step
         if engine == "cosim":
             if steps_per_stroke is not None:
                 raise UsageError("steps_per_stroke is the batched engine's; the co-simulation takes step")
-            return race_mod.race_cosim(sc, plan, step=step, progress=progress)
+            from . import cosim
+            return race_mod.race_cosim(sc, plan, step=cosim.check_step(step), progress=progress)
         if step is not None:
             raise UsageError("step is the co-simulation's; the batched engine takes steps_per_stroke")
         return race_mod.race(sc, plan, steps_per_stroke=steps_per_stroke or race_mod.STEPS_PER_STROKE,

@@ -35,6 +35,7 @@ import contextlib
 import gc
 import io
 import json
+import math
 import os
 import re
 import sys
@@ -43,7 +44,7 @@ import time
 
 import numpy as np
 
-from . import drive_time, scenario
+from . import drive_time, output, scenario
 from .errors import RowsimError, UsageError
 
 
@@ -338,6 +339,8 @@ def cmd_simulate(args):
         raise UsageError("--engine batch needs --crew (plain boats run on reference or cosim)")
     if args.drive == "water" and args.engine == "cosim":
         raise UsageError("--drive water runs on --engine reference (or batch with --crew), not cosim")
+    if not (args.json or args.engine in ("cosim", "batch")):
+        output.check_out(args.out or "runs")
     if args.crew:
         return cmd_simulate_crew(args, api)
     sc = None
@@ -347,7 +350,6 @@ def cmd_simulate(args):
     tty = sys.stderr.isatty()
     wall = time.perf_counter()
     if args.engine == "reference" and not args.json:
-        from . import output
         output.start_plotter()       # matplotlib imported beside the simulation
     result = api.simulate(sc, args.engine, master=args.master, step=args.step, ssp=args.ssp,
                           parameter_set=args.parameter_set, progress=_progress(tty), drive=args.drive)
@@ -401,6 +403,8 @@ def cmd_race(args):
         raise UsageError("--crew races on --engine batch, not cosim")
     if args.drive == "water" and args.engine != "batch":
         raise UsageError("--drive water races on --engine batch, not cosim")
+    if args.engine == "batch" and not args.json:
+        output.check_out(args.out or "runs")
     sc = api.Scenario(scenario.with_overrides(scenario.load(args.scenario), args.set,
                                               args.scenario), args.scenario)
     wall = time.perf_counter()
@@ -479,7 +483,9 @@ def format_lineup(result, top, crew_name, boat_name):
 
 def cmd_build_fmus(args):
     from . import fmu_build
-    paths = fmu_build.build_all(args.out, fmi=args.fmi)
+    output.check_out(args.out)
+    with output.writing(args.out):
+        paths = fmu_build.build_all(args.out, fmi=args.fmi)
     for unit, p in paths.items():
         print(f"{unit}: {p}")
     return 0
@@ -487,15 +493,16 @@ def cmd_build_fmus(args):
 
 def cmd_export_ssp(args):
     from . import cosim
-    if args.step is not None and not (args.step > 0 and np.isfinite(args.step)):
-        raise UsageError(f"--step must be a positive number of seconds, got {args.step}")
+    cosim.check_step(args.step)
     variants = parse_variants(args.variant)
+    output.check_out(args.out, "file")
     b = load_boat(args.scenario, _with_drive(args.scenario, args.set, args.drive))
     boats = {name: load_boat(args.scenario, _with_drive(args.scenario, args.set + values, args.drive, name))
              for name, values in variants.items()}
     fmi = parse_fmi(args.fmi)
-    cosim.export_ssp(b, args.out, fmu_dir=args.fmus, step=args.step or cosim.DEFAULT_STEP,
-                     variants=boats, fmi=fmi)
+    with output.writing(args.out):
+        cosim.export_ssp(b, args.out, fmu_dir=args.fmus, step=args.step or cosim.DEFAULT_STEP,
+                         variants=boats, fmi=fmi)
     print(args.out)
     return 0
 
@@ -556,10 +563,11 @@ def parse_variants(specs):
 
 def cmd_export_fmu(args):
     from . import cosim, fmu_export
-    if args.step is not None and not (args.step > 0 and np.isfinite(args.step)):
-        raise UsageError(f"--step must be a positive number of seconds, got {args.step}")
+    cosim.check_step(args.step)
+    output.check_out(args.out, "file")
     b = load_boat(args.scenario, _with_drive(args.scenario, args.set, args.drive))
-    fmu_export.export_fmu(b, args.out, fmu_dir=args.fmus, step=args.step or cosim.DEFAULT_STEP)
+    with output.writing(args.out):
+        fmu_export.export_fmu(b, args.out, fmu_dir=args.fmus, step=args.step or cosim.DEFAULT_STEP)
     print(args.out)
     return 0
 
@@ -613,19 +621,29 @@ def cmd_hull(args):
                                    args.set, args.scenario, check_coefficients=False)
     if args.panels_length < 4 or args.panels_girth < 4 or args.panels_girth % 2:
         raise UsageError("--panels-length must be >= 4 and --panels-girth an even number >= 4")
+    if args.panels_length * args.panels_girth > hull_bem.MAX_PANELS:
+        raise UsageError(f"--panels-length x --panels-girth must be at most {hull_bem.MAX_PANELS} "
+                         f"panels (the solver's dense matrices grow as its square), got "
+                         f"{args.panels_length * args.panels_girth}")
     cadences = hull_bem.CADENCES
     if args.cadences:
         try:
             cadences = [float(c) for c in args.cadences.split(",")]
         except ValueError:
             raise UsageError(f"--cadences: expected numbers separated by commas, got {args.cadences!r}")
-        if len(cadences) < 2 or min(cadences) <= 0:
-            raise UsageError("--cadences needs at least two positive cadences")
+        if not all(math.isfinite(c) and 0.0 < c <= 120.0 for c in cadences):
+            raise UsageError(f"--cadences: every cadence must be above 0 and at most 120 strokes/min, "
+                             f"got {args.cadences!r}")
+        if len(set(cadences)) < 2 or len(set(cadences)) != len(cadences):
+            raise UsageError(f"--cadences needs at least two different cadences, each once, "
+                             f"got {args.cadences!r}")
     out = args.out or data["hydrodynamics"].get("coefficients") or hull_bem.default_path(args.scenario)
+    output.check_out(out, "file", "--out" if args.out else "the coefficients file")
     result = hull_bem.compute(data, args.panels_length, args.panels_girth, cadences=cadences,
                               boat_file=args.scenario,
                               report=lambda m: sys.stderr.write(m + "\n"))
-    hull_bem.write(result, out)
+    with output.writing(out):
+        hull_bem.write(result, out)
     if args.json:
         print(json.dumps({**hull_bem.summary_json(result), "data_file": out}, indent=2))
     else:

@@ -23,6 +23,7 @@ from rowsim.components.fmi.adapter import AXES, flatten
 from rowsim.components.hull import rotation_matrix
 from . import fmu_build, metrics, periodic, reference, ssp, steady
 from .boat import Boat
+from .errors import UsageError
 from .master import Execution, TimeSeries, ssp_type
 
 UNITS = ("Rowers", "Oars", "Hull", "Hydrodynamics", "Environment")   # Gauss-Seidel order
@@ -31,6 +32,19 @@ HULL_STATE = ["surge", "sway", "heave", "yaw", "pitch", "roll", "surge_velocity"
               "sway_velocity", "heave_velocity", "angular_velocity_x", "angular_velocity_y",
               "angular_velocity_z"]
 DEFAULT_STEP = 0.01
+# s, the longest macro step taken: a tenth of a second, a tenth of a drive (the
+# co-simulation's error grows as the step squared: docs/cosimulation.md)
+MAX_STEP = 0.1
+
+
+def check_step(step):
+    """``step`` (s) unless it is not a positive macro step of at most MAX_STEP
+    (UsageError, exit 2); None stays None (the default step)."""
+    import math
+    if step is not None and not (isinstance(step, (int, float)) and not isinstance(step, bool)
+                                 and math.isfinite(step) and 0.0 < step <= MAX_STEP):
+        raise UsageError(f"--step must be a macro step above 0 and at most {MAX_STEP:g} s, got {step!r}")
+    return step
 OBSERVED = (["Hull." + n for n in HULL_STATE]
             + [f"Hull.velocity_boat_{a}" for a in AXES]
             + [f"Hull.angular_velocity_boat_{a}" for a in AXES]
@@ -166,6 +180,16 @@ def fmi_versions(fmi=2):
     return {u: versions.get(u, 2) for u in UNITS}
 
 
+def _is_fmu(path):
+    """Whether ``path`` is a zip archive holding a modelDescription.xml."""
+    import zipfile
+    try:
+        with zipfile.ZipFile(path) as z:
+            return "modelDescription.xml" in z.namelist()
+    except (zipfile.BadZipFile, OSError, EOFError, ValueError):
+        return False
+
+
 def unit_fmus(boat: Boat, fmu_dir, tmp, fmi=2):
     """{unit: FMU file} of the boat's five units, each of its FMI version
     (``fmi``: see ``fmi_versions``): ``fmu_dir``'s if it has every unit of that
@@ -173,13 +197,22 @@ def unit_fmus(boat: Boat, fmu_dir, tmp, fmi=2):
     file, if it names one, put into a copy of the Hydrodynamics FMU in ``tmp``."""
     versions = fmi_versions(fmi)
     paths = {}
+    if fmu_dir is not None and not os.path.isdir(fmu_dir):
+        raise UsageError(f"--fmus {fmu_dir}: no such folder (rowsim build-fmus --out {fmu_dir} writes one)")
     for v in sorted(set(versions.values())):
         units = [u for u in UNITS if versions[u] == v]
-        if fmu_dir is None or not all(os.path.exists(os.path.join(fmu_dir, fmu_build.fmu_file_name(u, v)))
-                                      for u in units):
+        if fmu_dir is None:
             paths.update(fmu_build.build_all(os.path.join(tmp, f"fmi{v}"), units, fmi=v))
-        else:
-            paths.update({u: os.path.join(fmu_dir, fmu_build.fmu_file_name(u, v)) for u in units})
+            continue
+        for u in units:
+            p = os.path.join(fmu_dir, fmu_build.fmu_file_name(u, v))
+            if not os.path.isfile(p):
+                raise UsageError(f"--fmus {fmu_dir}: no {os.path.basename(p)} (rowsim build-fmus "
+                                 f"{'--fmi 3 ' if v == 3 else ''}--out {fmu_dir} writes it)")
+            if not _is_fmu(p):
+                raise UsageError(f"--fmus {fmu_dir}: {os.path.basename(p)} is not an FMU (a zip archive "
+                                 "with a modelDescription.xml)")
+            paths[u] = p
     paths = {u: paths[u] for u in UNITS}
     coefficients = boat.scenario["hydrodynamics"].get("coefficients")
     if coefficients:

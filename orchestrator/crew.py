@@ -72,12 +72,13 @@ from rowsim.components import build as _build, splines
 
 from . import empower
 from .errors import ScenarioError, UsageError
-from .scenario import read_toml, shown
+from .scenario import MAX_GATE_FORCE, read_toml, real_number, shown
 
 SIDES = ("port", "starboard", "both")
 MIN_POINTS = 10
 KGF = 9.80665          # N per kgf (the standard gravity, CGPM 1901)
 MAX_ROWERS = 64        # a crew file with more rowers than any boat has seats is refused early
+
 
 
 @dataclass(eq=False)
@@ -272,6 +273,9 @@ def read_force_curve(path, rig="sweep", interval=None):
     if not peak > 0.0:
         raise ScenarioError(path, f"line {where[int(np.argmax(force))]}",
                             "the curve has no positive peak above the line between its ends")
+    if peak > MAX_GATE_FORCE:
+        raise ScenarioError(path, f"line {where[int(np.argmax(shape))]}",
+                            f"a peak of {peak:.6g} N; one oarlock's force is at most {MAX_GATE_FORCE:g} N")
     u[0], u[-1] = 0.0, 1.0
     return ForceCurve(path, float(angle[0]), float(angle[-1]), peak, u, shape / peak)
 
@@ -305,12 +309,14 @@ ROWER_KEYS = {"name", "mass", "stature", "side", "force_curve", "interval", "pea
 CREW_KEYS = {"name", "cadence", "rower"}
 
 
-def _positive(v, path, key, unit):
+def _positive(v, path, key, unit, limit=1e6):
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ScenarioError(path, key, f"expected a number ({unit}), got {shown(v)}")
-    if not (math.isfinite(v) and v > 0.0) or v > 1e6:
-        raise ScenarioError(path, key, f"must be a positive finite number of {unit}, got {shown(v)}")
-    return float(v)
+    x = real_number(v)
+    if x is None or not 0.0 < x <= limit:
+        raise ScenarioError(path, key, f"must be a positive finite number of {unit} (at most {limit:g}), "
+                                       f"got {shown(v)}")
+    return x
 
 
 def load_crew(path, rig="sweep"):
@@ -380,7 +386,7 @@ def load_crew(path, rig="sweep"):
             if "interval" in r:
                 raise ScenarioError(path, f"{key}.interval", "an interval is picked only from an "
                                                              "EmPower export (force_curve)")
-            peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N")
+            peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N", MAX_GATE_FORCE)
         rowers.append(Rower(nm, mass, stature, side, peak, curve))
     return Crew(path, name, rowers, cadence)
 

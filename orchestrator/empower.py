@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ScenarioError
-from .scenario import shown
+from .scenario import MAX_GATE_FORCE, shown
 
 # N: the gate force that starts the slip and ends the wash (NK knowledge base,
 # nksports.com/faqs/question/view/id/243)
@@ -186,6 +186,9 @@ def stroke_profile(lines, path, rig, interval=None):
                                                    f"and a peak above {threshold:g} N; at least "
                                                    f"{MIN_STROKES} needed")
     med = {role: float(np.median([s[role] for s in kept])) for role in COLUMNS if role in cols}
+    if med["peak"] * scale > MAX_GATE_FORCE:
+        raise ScenarioError(path, f"line {line0}", f"a median peak force of {med['peak'] * scale:.6g} N; "
+                                                   f"one oarlock's force is at most {MAX_GATE_FORCE:g} N")
     return StrokeProfile(med["catch"], med["slip"], med["finish"], med["wash"], med["peak"] * scale,
                          med["peak_angle"], len(kept), line0)
 

@@ -70,8 +70,9 @@ class ClusterError(RowsimError):
 
 
 class StorageError(RowsimError):
-    """A study folder that cannot be written: locked by another study, read-only,
-    a full disk (``folder: message``). The samples stored before are kept."""
+    """An output that cannot be written: a study folder locked by another study,
+    read-only or on a full disk (the samples stored before are kept), or an
+    ``--out`` file or folder (``path: message``)."""
 
     exit_status = 2
     headline = "error: "
@@ -88,6 +89,25 @@ class SimulationDiverged(RowsimError):
         self.t, self.quantity = t, quantity
         super().__init__(f"simulation diverged at t = {t:.3f} s: {quantity}" if t is not None
                          else f"simulation diverged: {quantity}")
+
+
+class NoHeadway(RowsimError):
+    """The boat does not move forward over the course at its steady state (a
+    force too small for the crew's own motion, a current stronger than the
+    boat): there is no race time to give."""
+
+    def __init__(self, speed):
+        self.speed = speed
+        super().__init__(f"the boat does not move forward over the course: its mean speed is "
+                         f"{speed:.4g} m/s, so it has no race time")
+
+
+def check_headway(metrics):
+    """``metrics`` unchanged if the mean course speed is positive, else NoHeadway (exit 1)."""
+    v = metrics.get("mean_course_speed", metrics.get("mean_surge_velocity"))
+    if v is not None and not v > 0.0:
+        raise NoHeadway(v)
+    return metrics
 
 
 # what the engines' numerics raise on values the schema accepts but no boat

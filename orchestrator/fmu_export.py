@@ -188,12 +188,17 @@ def export_fmu(boat: Boat, out, fmu_dir=None, step=cosim.DEFAULT_STEP, parallel=
         write_configuration(config, os.path.join(stage, "resources", "container.json"))
         _fix_connection_types(os.path.join(stage, "resources", "container.json"))
         tmp_out = str(out) + ".tmp"
-        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-            for folder, _, files in os.walk(stage):
-                for f in sorted(files):
-                    full = os.path.join(folder, f)
-                    z.write(full, os.path.relpath(full, stage))
-        os.replace(tmp_out, out)
+        try:
+            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+                for folder, _, files in os.walk(stage):
+                    for f in sorted(files):
+                        full = os.path.join(folder, f)
+                        z.write(full, os.path.relpath(full, stage))
+            os.replace(tmp_out, out)
+        except BaseException:
+            if os.path.isfile(tmp_out):
+                os.remove(tmp_out)    # nothing half-written is left beside the FMU
+            raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out

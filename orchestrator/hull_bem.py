@@ -35,6 +35,9 @@ CAPYTAINE_DOFS = ["Surge", "Sway", "Heave", "Roll", "Pitch", "Yaw"]
 # (linear interpolation half-way between them: added mass within 0.15 %, damping within 2 %
 # of a direct solve, docs/hull-hydrodynamics.md)
 CADENCES = tuple(float(c) for c in range(20, 49))
+# the most panels a mesh may have: the solver's dense influence matrices are
+# panels^2 complex numbers each (20,000 panels: 6.4 GB a matrix)
+MAX_PANELS = 20_000
 HEAVES = (-0.02, -0.01, 0.0, 0.01, 0.02)          # m, G up
 PITCHES = (-1.0, -0.5, 0.0, 0.5, 1.0)             # deg, bow down
 

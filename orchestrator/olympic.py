@@ -60,6 +60,7 @@ event's speed over the M1x's, predicted and world-best.
 from __future__ import annotations
 
 import math
+import re
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -147,7 +148,8 @@ def parse_time(text, path, key):
     """Seconds from "m:ss.cc" (or "ss.cc"); ScenarioError naming the key otherwise."""
     try:
         parts = text.split(":")
-        if len(parts) > 2 or not all(p.strip() for p in parts):
+        if len(parts) > 2 or not all(re.fullmatch(r"\s*\d+(\.\d+)?\s*", p) for p in parts[-1:]) \
+                or not all(re.fullmatch(r"\s*\d{1,3}\s*", p) for p in parts[:-1]):
             raise ValueError
         seconds = float(parts[-1]) + (60.0 * int(parts[0]) if len(parts) == 2 else 0.0)
         if len(parts) == 2 and not 0.0 <= float(parts[-1]) < 60.0:
@@ -171,8 +173,7 @@ def _typed(table, keys, path, prefix):
             raise ScenarioError(path, prefix + k, "missing key")
         v = table[k]
         ok = {"str": isinstance(v, str), "bool": isinstance(v, bool),
-              "float": isinstance(v, (int, float)) and not isinstance(v, bool)
-              and math.isfinite(v)}[kind]
+              "float": _scenario.real_number(v) is not None}[kind]
         if not ok:
             raise ScenarioError(path, prefix + k, f"expected {'a ' + kind if kind != 'str' else 'a string'}"
                                                   f", got {_scenario.shown(v)}")
@@ -197,7 +198,7 @@ def load_results(path=None):
         if k not in ("drag_scale_start", "event"):
             raise ScenarioError(path, k, "unknown key")
     start = data.get("drag_scale_start", 1.0)
-    if isinstance(start, bool) or not isinstance(start, (int, float)) or not (start > 0 and math.isfinite(start)):
+    if not (_scenario.real_number(start) or 0.0) > 0.0:
         raise ScenarioError(path, "drag_scale_start", f"must be a positive number, got {_scenario.shown(start)}")
     table = data.get("event")
     if not isinstance(table, dict):
@@ -259,8 +260,7 @@ def load_athletes(path):
     if isinstance(table, dict) and "rower_power" in table:     # optional: needed by hold "power"
         table = dict(table)
         power = table.pop("rower_power")
-        if isinstance(power, bool) or not isinstance(power, (int, float)) or not (
-                math.isfinite(power) and power > 0.0):
+        if not (_scenario.real_number(power) or 0.0) > 0.0:
             raise ScenarioError(path, "athlete.rower_power",
                                 f"must be a positive power in W, got {_scenario.shown(power)}")
     a = _typed(table, ATHLETE_KEYS, path, "athlete.")
@@ -578,8 +578,7 @@ def run(results=None, workers=None, report=None, simulate=None, hold="power", dr
     if hold not in HOLDS:
         raise UsageError(f"hold must be one of {', '.join(HOLDS)}, got {hold!r}")
     drive_time.check_drive(drive)
-    if drag_scale is not None and not (isinstance(drag_scale, (int, float)) and math.isfinite(drag_scale)
-                                       and drag_scale > 0.0):
+    if drag_scale is not None and not (_scenario.real_number(drag_scale) or 0.0) > 0.0:
         raise UsageError(f"drag_scale (--drag-scale) must be a positive number, got {drag_scale!r}")
     pairs = _override_pairs(overrides, hold, drive)
     res = load_results(results)

@@ -140,14 +140,57 @@ def _draw_plots(folder, names, data, t_from):
     return paths
 
 
+def check_out(path, kind="folder", option="--out"):
+    """Refuse, before any work is done, an output that could not be written
+    (UsageError, exit 2): ``kind`` "folder" (written whole, its parents made
+    as needed) or "file" (in a folder that exists). A folder asked for where a file is (or the other
+    way round) is refused, and so is a place where no file can be made: the
+    nearest existing folder on the way is probed with a temporary file,
+    which is gone again at once (``os.access`` says yes to root on a
+    read-only or virtual file system)."""
+    from .errors import UsageError
+    if path is None:
+        return
+    full = os.path.abspath(path)
+    if kind == "folder" and os.path.exists(full) and not os.path.isdir(full):
+        raise UsageError(f"{option} {path}: exists and is not a folder")
+    if kind == "file" and os.path.isdir(full):
+        raise UsageError(f"{option} {path}: is a folder; name the file to write")
+    probe = full if kind == "folder" and os.path.isdir(full) else os.path.dirname(full)
+    if kind == "file" and not os.path.isdir(probe):
+        raise UsageError(f"{option} {path}: no folder {probe} to write it in")
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.path.isdir(probe):
+        raise UsageError(f"{option} {path}: {probe} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=probe, prefix=".rowsim-probe-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot write in {probe} "
+                         f"({exc.strerror or type(exc).__name__})") from None
+
+
+@contextlib.contextmanager
+def writing(path):
+    """Report an OSError while writing ``path`` (a full disk, a folder removed
+    under the run) as StorageError (exit 2), one line naming it."""
+    from .errors import StorageError
+    try:
+        yield
+    except OSError as exc:
+        raise StorageError(path, f"cannot write ({exc.strerror or exc})") from None
+
+
 def write_folder(out, fill):
     """Write the folder ``out`` whole: ``fill(folder)`` writes its files into a
     temporary folder beside it, which then replaces ``out`` (or its files join
     an existing ``out``), so an interrupted write leaves nothing half-written.
     Returns ``out``."""
     parent = os.path.dirname(os.path.abspath(out))
-    os.makedirs(parent, exist_ok=True)
-    tmp = tempfile.mkdtemp(dir=parent, prefix=".rowsim-")
+    with writing(out):
+        os.makedirs(parent, exist_ok=True)
+        tmp = tempfile.mkdtemp(dir=parent, prefix=".rowsim-")
     try:
         fill(tmp)
         if os.path.isdir(out):
@@ -156,6 +199,10 @@ def write_folder(out, fill):
             os.rmdir(tmp)
         else:
             os.replace(tmp, out)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        from .errors import StorageError
+        raise StorageError(out, f"cannot write ({exc.strerror or exc})") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -35,13 +35,25 @@ class Field:
 
 F = Field
 POS = dict(low=0.0)
+# a rower's mass (kg; crew files take 20 to 250) and a peak oarlock force (N;
+# measured peaks are below 2000 N): ceilings far above any crew's
+ROWER_MASS = dict(low=20.0, high=300.0, allow_equal_low=True, allow_equal_high=True)
+PEAK_FORCE = dict(low=0.0, high=20000.0, allow_equal_high=True)
+# N, one oarlock's peak force at most (crew files give one oarlock's: a
+# sculler's seat rows at twice it, orchestrator/crew.py)
+MAX_GATE_FORCE = PEAK_FORCE["high"] / 2.0
 FRACTION = dict(low=0.0, high=1.0)
 
 SCHEMA = {
     "boat": {"name": F("str"), "rig": F("choice", choices=("scull", "sweep"))},
     "hull": {
-        "mass": F("float", **POS), "radii_of_gyration": F("list3", **POS),
-        "length": F("float", **POS), "design_displacement": F("float", **POS),
+        # ceilings of the plainly physical keys far above any boat's (an eight:
+        # 96 kg, 17 m, 887 kg), so that a slip of the keyboard is refused (exit 2)
+        # rather than rowed
+        "mass": F("float", high=1000.0, allow_equal_high=True, **POS),
+        "radii_of_gyration": F("list3", **POS),
+        "length": F("float", high=40.0, allow_equal_high=True, **POS),
+        "design_displacement": F("float", high=10000.0, allow_equal_high=True, **POS),   # kg
         # the sections: circles of fullness p sized to the displacement, or (beam and
         # draft, m, of a real shell at its design displacement) half-ellipses whose
         # fullness follows (components/build.py hull_shape)
@@ -50,15 +62,16 @@ SCHEMA = {
         "centre_z": F("float"), "midship_x": F("float"),
         "freeboard": F("float", **POS),
         "stations": F("int", low=9, high=2000, allow_equal_high=True),   # ceilings: memory and time
-        "fin": {"area": F("float", low=0.0, allow_equal_low=True), "span": F("float", **POS),
+        "fin": {"area": F("float", low=0.0, high=1.0, allow_equal_low=True), "span": F("float", **POS),
                 "x": F("float", high=0.0), "z": F("float"),
                 "steering_stiffness": F("float", low=0.0, allow_equal_low=True),
                 "steering_damping": F("float", low=0.0, allow_equal_low=True)},
     },
     # kinematic_viscosity: when left out (the boat files), the ITTC value at
     # environment.water_temperature (components/environment.py, model.md section 5.6)
-    "water": {"density": F("float", **POS), "kinematic_viscosity": F("float", required=False, **POS),
-              "gravity": F("float", **POS)},
+    "water": {"density": F("float", high=2000.0, **POS),
+              "kinematic_viscosity": F("float", required=False, high=1e-3, **POS),
+              "gravity": F("float", high=100.0, **POS)},
     # the weather and the air drag (components/environment.py, model.md section
     # 5.6); every key optional (defaults environment.DEFAULTS: still air, 20 C)
     "environment": {
@@ -83,7 +96,7 @@ SCHEMA = {
                            allow_equal_low=True, allow_equal_high=True),
     },
     "hydrodynamics": {
-        "form_factor": F("float", low=0.0, allow_equal_low=True),
+        "form_factor": F("float", low=0.0, high=10.0, allow_equal_low=True),
         # C_F frozen at this speed's Reynolds number; absent: at the instantaneous speed
         "reference_speed": F("float", required=False, **POS),
         "shape_drag_coefficient": F("float", low=0.0, allow_equal_low=True),
@@ -91,16 +104,18 @@ SCHEMA = {
         # the wave term: C_dw on the waterplane area (the paper's form), or
         # Michell's integral of the hull's own shape (components/wave_resistance.py)
         "wave_resistance": F("choice", required=False, choices=WAVE_RESISTANCE),
-        "drag_scale": F("float", **POS),
-        "heave_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
-        "sway_added_mass_coefficient": F("float", low=0.0, allow_equal_low=True),
+        "drag_scale": F("float", high=100.0, **POS),
+        "heave_added_mass_coefficient": F("float", low=0.0, high=100.0, allow_equal_low=True),
+        "sway_added_mass_coefficient": F("float", low=0.0, high=100.0, allow_equal_low=True),
         "sway_damping_coefficient": F("float", low=0.0, allow_equal_low=True),
         "coefficients": F("str", required=False),
     },
     "rigging": {
-        "oar_length": F("float", **POS), "inboard": F("float", **POS),
-        "hand_offset": F("float", low=0.0, allow_equal_low=True),
-        "span": F("float", required=False, **POS), "spread": F("float", required=False, **POS),
+        # ceilings far above any rig's (a sweep oar: 3.8 m; a scull's span: 1.6 m)
+        "oar_length": F("float", high=10.0, **POS), "inboard": F("float", high=5.0, **POS),
+        "hand_offset": F("float", low=0.0, high=1.0, allow_equal_low=True),
+        "span": F("float", required=False, high=5.0, **POS),
+        "spread": F("float", required=False, high=5.0, **POS),
         "sweep_hand_gap": F("float", required=False, **POS),
         # the blade (optional, area and force coefficient both or neither): projected
         # area (m^2) and the drag amplitude of the quasi-steady blade law
@@ -114,8 +129,8 @@ SCHEMA = {
     },
     "seat": {"*": {"oarlock_x": F("float"),
                    "side": F("choice", required=False, choices=("port", "starboard")),
-                   "mass": F("float", required=False, **POS),
-                   "fx_max": F("float", required=False, **POS),
+                   "mass": F("float", required=False, **ROWER_MASS),
+                   "fx_max": F("float", required=False, **PEAK_FORCE),
                    # one rower's own body and arc (orchestrator/crew.py sets them
                    # from a crew file): stature m, catch and finish oar angles deg
                    "stature": F("float", required=False, **POS),
@@ -123,12 +138,13 @@ SCHEMA = {
                    "finish_angle": F("float", required=False, low=0.0, high=89.0)}},
     # a cox: a passive mass seated in the stern facing the bow (optional table)
     "cox": {"mass": F("float", **POS), "x": F("float"), "z": F("float")},
-    "crew": {"mass": F("float", **POS), "stature": F("float", **POS),
+    "crew": {"mass": F("float", **ROWER_MASS), "stature": F("float", high=3.0, **POS),
              "hip_height": F("float"), "sex": F("choice", choices=("female", "male")),
              "balance_stiffness": F("float", low=0.0, allow_equal_low=True),
              "balance_damping": F("float", low=0.0, allow_equal_low=True)},
     "technique": {
-        "cadence": F("float", **POS), "fx_max": F("float", **POS), "fx_min": F("float", high=0.0, allow_equal_high=True),
+        "cadence": F("float", high=120.0, allow_equal_high=True, **POS),
+        "fx_max": F("float", **PEAK_FORCE), "fx_min": F("float", high=0.0, allow_equal_high=True),
         "fz_max": F("float"), "fz_min": F("float"),
         "peak_fraction": F("float", low=0.35, high=0.65),
         # the prescribed horizontal force along the boat's x axis (the paper's
@@ -150,12 +166,14 @@ SCHEMA = {
         "legs": F("window"), "trunk": F("window"), "arms": F("window"),
     },
     "simulation": {
-        "initial_speed": F("float", low=0.0, allow_equal_low=True),
-        "steady_tolerance": F("float", **POS),
+        "initial_speed": F("float", low=0.0, high=20.0, allow_equal_low=True),
+        "steady_tolerance": F("float", high=100.0, allow_equal_high=True, **POS),   # m/s
         "max_strokes": F("int", low=2, high=10000, allow_equal_high=True),
         "averaging_strokes": F("int", low=0, high=1000, allow_equal_high=True),
-        "method": F("choice", choices=("RK45", "DOP853")), "rtol": F("float", **POS),
-        "atol": F("float", **POS), "output_rate": F("float", **POS),
+        "method": F("choice", choices=("RK45", "DOP853")), "rtol": F("float", high=0.1, **POS),
+        "atol": F("float", high=1.0, **POS),
+        # Hz of the written time series: at least one sample a second, at most 1 kHz
+        "output_rate": F("float", low=1.0, high=1000.0, allow_equal_low=True, allow_equal_high=True),
     },
 }
 
@@ -171,6 +189,19 @@ def shown(value):
     """``repr(value)`` cut short for an error message: one line, at most about 60
     characters, however large or deeply nested the value is."""
     return _SHOW.repr(value)
+
+
+def real_number(x):
+    """``float(x)`` for a finite real number of a file (a TOML int or float, not
+    a bool; TOML integers are unbounded, so one beyond a float's range counts
+    as not finite); None for anything else."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return None
+    try:
+        v = float(x)
+    except OverflowError:
+        return None
+    return v if math.isfinite(v) else None
 
 
 def read_toml(path):
@@ -325,6 +356,8 @@ def validate(data, path, check_coefficients=True):
                                                        'takes "reach"')
     seats = data["seat"]
     names = sorted(seats, key=lambda s: int(s) if s.isdigit() else -1)
+    if not names:
+        raise ScenarioError(path, "seat", "no seat: a boat needs at least one ([seat.1])")
     if names != [str(i) for i in range(1, len(names) + 1)]:
         raise ScenarioError(path, "seat", "seats must be numbered 1, 2, ... from the bow")
     rig = data["boat"]["rig"]

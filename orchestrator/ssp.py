@@ -228,15 +228,20 @@ def write(path, system: System, files: dict, variants=None):
         if not name or name + ".ssd" == SSD or "/" in name:
             raise ValueError(f"bad variant name {name!r}")
     tmp = path + ".tmp"
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr(SSD, to_xml(system))
-        for name, v in variants.items():
-            z.writestr(f"{name}.ssd", to_xml(v))
-        for arc, data in _set_files([system, *variants.values()]).items():
-            z.writestr(arc, data)
-        for arc, local in files.items():
-            z.write(local, arc)
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(SSD, to_xml(system))
+            for name, v in variants.items():
+                z.writestr(f"{name}.ssd", to_xml(v))
+            for arc, data in _set_files([system, *variants.values()]).items():
+                z.writestr(arc, data)
+            for arc, local in files.items():
+                z.write(local, arc)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.isfile(tmp):
+            os.remove(tmp)            # nothing half-written is left beside the archive
+        raise
 
 
 def _number(text, typ, file, element):

@@ -16,12 +16,13 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import time
 
 import numpy as np
 
 from . import study_analysis, study_definition, study_evaluation, study_executors
-from .errors import ScenarioError, StorageError, StudyFailed, UsageError  # noqa: F401 (StudyFailed: raised by the analysis, importable from here)
+from .errors import ClusterError, ScenarioError, StorageError, StudyFailed, UsageError  # noqa: F401 (StudyFailed: raised by the analysis, importable from here)
 from .study_definition import OUTPUTS, load_study  # noqa: F401 (load_study: importable from here)
 from .study_store import Store
 
@@ -159,8 +160,10 @@ def run_study(study_path, out=None, workers=None, progress=True, executor="pool"
     folder = out or os.path.join("runs", os.path.splitext(os.path.basename(study_path))[0])
     # the store holds the folder's lock (study_store.lock_folder) until the
     # report is written, so a second study into the folder is refused throughout
+    created = not os.path.exists(folder)
     store = Store(folder, study_definition.fingerprint(st) + ("" if backend == "batch" else f":{backend}"),
                   study_path)
+    discard = False
     try:
         store.save_study(study_definition.public(st))
         bar = study_executors.ProgressBar() if progress else None
@@ -185,8 +188,15 @@ def run_study(study_path, out=None, workers=None, progress=True, executor="pool"
         except OSError as exc:
             raise StorageError(folder, f"cannot write the results ({exc.strerror or exc}); every "
                                        "sample is stored, rerun to write them") from None
+    except ClusterError:
+        # a cluster that cannot run the study, found before any sample ran: the
+        # folder this run made is taken away again (nothing half-written)
+        discard = created and not store.results()
+        raise
     finally:
         store.close()
+        if discard:
+            shutil.rmtree(folder, ignore_errors=True)
     return summary, folder
 
 
