@@ -520,7 +520,11 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
     "batch" (the batched engine exactly as ``lineup`` runs that order, so the
     two agree to rounding; metrics V_X, eta, mean_course_speed, race_time_2000m
     and steering_moment only, no time series); drive: as for ``simulate``
-    ("water" on the reference engine only). The metrics carry the order.
+    ("water" on the reference engine only). The metrics carry the order and, for
+    rowers whose curve came from an EmPower export, "measured": {name:
+    {"strokes", "interval", "stroke_rate" /min, "boat_speed" m/s,
+    "speed_source"}}, what the export says of the strokes the curve is the
+    median of, to set beside the prediction.
     """
     from . import crew as crew_mod, lineups as lineup_mod
     if engine not in CREW_ENGINES:
@@ -531,10 +535,14 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
     drive_time.check_drive(drive)
     if drive == "water":
         drive_time.check_blade(sc)
+    measured = {r.name: r.curve.measured for r in crew.rowers
+                if r.curve is not None and r.curve.measured is not None}
     if engine == "reference":
         r = simulate(Scenario(crew_mod.crew_scenario(sc, crew, idx), sc.path), progress=progress,
                      drive=drive)
         r.metrics["order"] = names
+        if measured:
+            r.metrics["measured"] = measured
         return r
     wall = time.perf_counter()
     m = lineup_mod.evaluate_orders(sc, crew, [idx], drive=drive)
@@ -550,6 +558,7 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
                                                              current_speed(sc)),
                "engine": "batch", "steps_per_stroke": lineup_mod.STEPS_PER_STROKE,
                **({"drive": "water", "drive_time": float(m["drive_time"][0])} if drive == "water" else {}),
+               **({"measured": measured} if measured else {}),
                "wall_time": time.perf_counter() - wall}
     return SimulationResult(check_headway(metrics), "batch", sc)
 

@@ -373,8 +373,16 @@ def cmd_simulate_crew(args, api):
     if tty and args.engine == "reference":
         sys.stderr.write("\n")
     # the batched engine keeps no time series: its output is the JSON result
+    heading = [f"order (bow to stroke): {', '.join(result.metrics['order'])}"]
+    for name, m in result.metrics.get("measured", {}).items():
+        said = [f"{m['strokes']} strokes" + (f" of interval {m['interval']}" if m["interval"] else "")]
+        if m["stroke_rate"] is not None:
+            said.append(f"{m['stroke_rate']:.1f} /min")
+        if m["boat_speed"] is not None:
+            said.append(f"boat {m['boat_speed']:.2f} m/s ({m['speed_source']})")
+        heading.append(f"{name}'s EmPower export, measured: {', '.join(said)}")
     return _report_simulation(result, wall, args.json or args.engine == "batch", args.out,
-                              f"order (bow to stroke): {', '.join(result.metrics['order'])}")
+                              "\n".join(heading))
 
 
 def _report_simulation(result, wall, as_json, out, heading=None):

@@ -90,6 +90,9 @@ class ForceCurve:
     peak: float            # N
     knots: np.ndarray      # arc fractions u of the samples, 0 .. 1
     values: np.ndarray     # g(u) at them, zero at both ends, peak 1
+    # an EmPower export's word on the same strokes (empower.StrokeProfile.measured):
+    # how many, their median stroke rate /min and boat speed m/s; None for other layouts
+    measured: dict | None = None
 
     @property
     def spline(self):
@@ -188,8 +191,8 @@ def read_force_curve(path, rig="sweep", interval=None):
     if not lines:
         raise ScenarioError(path, None, "no header and no samples")
     if empower.is_empower(lines):
-        return ForceCurve(path, *empower.profile_curve(empower.stroke_profile(lines, path, rig, interval),
-                                                       rig, path))
+        profile = empower.stroke_profile(lines, path, rig, interval)
+        return ForceCurve(path, *empower.profile_curve(profile, rig, path), measured=profile.measured(interval))
     if interval is not None:
         raise ScenarioError(path, None, "an interval is picked only from an EmPower export; "
                                         "this file is a generic or PowerLine curve")

@@ -71,6 +71,13 @@ COLUMNS = {
     "peak_angle": (("max force angle", "force max angle"), True),
 }
 ANGLES = ("catch", "slip", "finish", "wash", "peak_angle")
+# what else a stroke's row may tell, read where it is a number and never needed:
+# role: (header names, the unit LiNK writes)
+MEASURED = {
+    "stroke_rate": (("stroke rate",), "spm"),
+    "speed_gps": (("speed (gps)",), "m/s"),
+    "speed_impeller": (("speed (imp)", "imp speed"), "m/s"),
+}
 
 
 @dataclass
@@ -84,6 +91,15 @@ class StrokeProfile:
     peak_angle: float
     strokes: int           # how many strokes the medians are over
     line: int              # the header's line, for messages
+    stroke_rate: float | None = None      # strokes/min, the same strokes' median (if the export has it)
+    boat_speed: float | None = None       # m/s, their median boat speed (GPS, else the impeller's)
+    speed_source: str | None = None       # "GPS" or "impeller"
+
+    def measured(self, interval=None):
+        """What the export says of its strokes beside the curve: {"strokes",
+        "interval", "stroke_rate" /min, "boat_speed" m/s, "speed_source"}."""
+        return {"strokes": self.strokes, "interval": interval, "stroke_rate": self.stroke_rate,
+                "boat_speed": self.boat_speed, "speed_source": self.speed_source}
 
 
 SECTIONS = ("per-stroke data:", "session detail data:")   # LiNK 2.x, LiNK 1.x
@@ -156,6 +172,11 @@ def stroke_profile(lines, path, rig, interval=None):
             else:
                 raise ScenarioError(path, f"line {line1}", f"Force Max unit {shown(unit)}: "
                                                            "expected (Newtons) or (Pounds)")
+    extra = {}
+    for role, (accepted, unit) in MEASURED.items():
+        hits = [i for i, n in enumerate(names) if n in accepted]
+        if len(hits) == 1 and hits[0] < len(units) and units[hits[0]].strip().strip("()").lower() == unit:
+            extra[role] = hits[0]
     threshold = THRESHOLD[rig]
     width = max(cols.values()) + 1
     kept = []
@@ -179,6 +200,12 @@ def stroke_profile(lines, path, rig, interval=None):
             continue
         if v["peak"] * scale <= threshold:
             continue                       # no drive above the threshold: paddling or a pause
+        for role, c in extra.items():
+            try:
+                x = float(cells[c]) if c < len(cells) else math.nan
+            except ValueError:
+                x = math.nan
+            v[role] = x if math.isfinite(x) and x > 0.0 else None     # "---", or 0 without an impeller
         kept.append(v)
     where = f"interval {interval:g}" if interval is not None else "the export"
     if len(kept) < MIN_STROKES:
@@ -189,8 +216,15 @@ def stroke_profile(lines, path, rig, interval=None):
     if med["peak"] * scale > MAX_GATE_FORCE:
         raise ScenarioError(path, f"line {line0}", f"a median peak force of {med['peak'] * scale:.6g} N; "
                                                    f"one oarlock's force is at most {MAX_GATE_FORCE:g} N")
+    def median_of(role):
+        xs = [s[role] for s in kept if s.get(role) is not None]
+        return float(np.median(xs)) if xs else None
+
+    rate, gps, impeller = (median_of(r) for r in MEASURED)
+    speed, source = (gps, "GPS") if gps is not None else (impeller, "impeller") if impeller is not None \
+        else (None, None)
     return StrokeProfile(med["catch"], med["slip"], med["finish"], med["wash"], med["peak"] * scale,
-                         med["peak_angle"], len(kept), line0)
+                         med["peak_angle"], len(kept), line0, rate, speed, source)
 
 
 def profile_points(profile, rig):

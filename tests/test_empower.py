@@ -145,3 +145,26 @@ def test_a_bad_interval_exits_2(tmp_path, capsys, curve, interval, needle):
         + (first if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
     code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
     assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
+
+
+def test_the_export_says_what_rate_and_boat_speed_its_strokes_were_rowed_at(tmp_path, capsys):
+    header = HEADER.replace("Interval,Stroke Rate,", "Interval,Speed (GPS),Stroke Rate,").replace(
+        "(Interval),(SPM),", "(Interval),(M/S),(SPM),")
+    rows = [(1, 4.9, 34, 900), (1, "---", 35, 950), (1, 5.1, 36, 1000), (1, 5.0, 35, 1050),
+            (1, 5.3, 38, 1100), (1, 9.9, 50, 150)]            # the last stroke is below 200 N: not counted
+    text = export([]).replace(HEADER, header) + "".join(
+        f"{i},{v},{r},{k},500,-55,4,33,10,600,900,{p},-12\n" for k, (i, v, r, p) in enumerate(rows, start=1))
+    c = crew_mod.read_force_curve(write(tmp_path, "e.csv", text), "sweep", 1)
+    assert c.measured == {"strokes": 5, "interval": 1, "stroke_rate": 35.0, "boat_speed": 5.05,
+                          "speed_source": "GPS"}
+    code, out, err = run(capsys, "simulate", M4, "--crew", write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + ('force_curve = "e.csv"\ninterval = 1\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD")),
+        "--engine", "batch")
+    assert code == 0, err
+    assert json.loads(out)["measured"] == {"A": c.measured}
+    assert crew_mod.read_force_curve(EXAMPLE, "sweep").measured["speed_source"] == "GPS"
+    # a generic curve says nothing of its strokes
+    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
+                                                             for a in range(-60, 41, 5)))
+    assert crew_mod.read_force_curve(str(tmp_path / "g.csv")).measured is None
