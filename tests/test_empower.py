@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from rowsim import crew as crew_mod, empower
-from rowsim.cli import main
+from test_crew import run, write
 from rowsim.paths import M4_RACE as M4, STUDIES
 
 EXAMPLE = os.path.join(STUDIES, "crews", "cal_empower.csv")
@@ -26,18 +26,6 @@ def export(strokes, header=HEADER, section="Per-Stroke Data:"):
                    for k, (i, c, s, f, w, p, a) in enumerate(strokes, start=1))
     return ("Session Information:,,,,Device Information:\n\nName:,test,,,Model:,SpeedCoach GPS Pro\n\n"
             + section + "\n\n" + header + rows)
-
-
-def write(tmp_path, name, text):
-    p = tmp_path / name
-    p.write_text(text)
-    return str(p)
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def curve_at(curve, angle):
