@@ -179,11 +179,13 @@ def stroke_profile(lines, path, rig, interval=None):
             extra[role] = hits[0]
     threshold = THRESHOLD[rig]
     width = max(cols.values()) + 1
-    kept = []
+    kept, logged = [], 0
     for line, cells in lines[k + 2:]:
         if len(cells) < width or not any(cells[c].strip() for c in cols.values()):
             break                          # the table has ended (a new section or blank row)
         text = {role: cells[c].strip() for role, c in cols.items()}
+        if any(t not in ("---", "") for role, t in text.items() if role != "interval"):
+            logged += 1                    # the oarlock logged something of this stroke
         if any(t in ("---", "") for t in text.values()):
             continue                       # a stroke the oarlock left without a value
         v = {}
@@ -208,6 +210,10 @@ def stroke_profile(lines, path, rig, interval=None):
             v[role] = x if math.isfinite(x) and x > 0.0 else None     # "---", or 0 without an impeller
         kept.append(v)
     where = f"interval {interval:g}" if interval is not None else "the export"
+    if not logged:
+        raise ScenarioError(path, f"line {line0}", "no stroke has an oarlock value (Catch, Slip, Finish, "
+                                                   "Wash, Force Max all ---): a session rowed without an "
+                                                   "EmPower Oarlock")
     if len(kept) < MIN_STROKES:
         raise ScenarioError(path, f"line {line0}", f"{len(kept)} strokes of {where} with every value "
                                                    f"and a peak above {threshold:g} N; at least "
@@ -249,9 +255,15 @@ def profile_curve(profile, rig, path):
         raise ScenarioError(path, where, f"the median drive must run from a catch below 0 to a finish "
                                          f"above 0 deg, got {profile.catch:g} .. {profile.finish:g} deg")
     if not np.all(np.diff(angle) > 0.0):
+        inside = angle[1] < profile.peak_angle < angle[3]
         raise ScenarioError(path, where, "the median stroke is no profile: catch + slip, peak force "
                                          "angle and finish - wash must increase ("
-                                         + ", ".join(f"{a:g}" for a in angle) + " deg)")
+                                         + ", ".join(f"{a:g}" for a in angle) + " deg)"
+                                         + ("" if inside or angle[1] >= angle[3] else
+                                            f"; the peak force angle {profile.peak_angle:g} deg lies outside "
+                                            "the drive's force, which a LiNK 1.x export seen writes as a "
+                                            "positive angle whatever the catch: check the export's "
+                                            "angle convention"))
     theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)   # the points themselves too
     f = PchipInterpolator(angle, force)(theta)
     f[0] = f[-1] = 0.0
