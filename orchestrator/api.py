@@ -478,7 +478,7 @@ def load_crew(path, scenario):
     the crew (or force-curve) file and the key or line."""
     from . import crew as crew_mod
     sc = _as_scenario(scenario, {})
-    c = crew_mod.load_crew(path, sc["boat"]["rig"])
+    c = crew_mod.match_measured_work(crew_mod.load_crew(path, sc["boat"]["rig"]), sc)
     crew_mod.check_fits(sc, c, sc.path)
     seats = len(sc["seat"])
     for i, r in enumerate(c.rowers):

@@ -91,8 +91,10 @@ class ForceCurve:
     knots: np.ndarray      # arc fractions u of the samples, 0 .. 1
     values: np.ndarray     # g(u) at them, zero at both ends, peak 1
     # an EmPower export's word on the same strokes (empower.StrokeProfile.measured):
-    # how many, their median stroke rate /min and boat speed m/s; None for other layouts
+    # how many, their median stroke rate /min, boat speed m/s and work J; None for other layouts
     measured: dict | None = None
+    profile: object = None          # an EmPower export's StrokeProfile (match_measured_work)
+    rig: str = "sweep"
 
     @property
     def spline(self):
@@ -109,6 +111,7 @@ class Rower:
     side: str              # port, starboard or both
     peak_force: float | None = None   # N (polynomial curve)
     curve: ForceCurve | None = None
+    fullness: str = "profile"         # an EmPower curve's hump: "profile" or "work" (match_measured_work)
 
 
 @dataclass
@@ -192,7 +195,8 @@ def read_force_curve(path, rig="sweep", interval=None):
         raise ScenarioError(path, None, "no header and no samples")
     if empower.is_empower(lines):
         profile = empower.stroke_profile(lines, path, rig, interval)
-        return ForceCurve(path, *empower.profile_curve(profile, rig, path), measured=profile.measured(interval))
+        return ForceCurve(path, *empower.profile_curve(profile, rig, path), measured=profile.measured(interval),
+                          profile=profile, rig=rig)
     if interval is not None:
         raise ScenarioError(path, None, "an interval is picked only from an EmPower export; "
                                         "this file is a generic or PowerLine curve")
@@ -308,7 +312,8 @@ def _first_drive(angle, force, where, times, path):
 
 
 # ------------------------------------------------------------- crew files
-ROWER_KEYS = {"name", "mass", "stature", "side", "force_curve", "interval", "peak_force"}
+ROWER_KEYS = {"name", "mass", "stature", "side", "force_curve", "interval", "fullness", "peak_force"}
+FULLNESS = ("profile", "work")
 CREW_KEYS = {"name", "cadence", "rower"}
 
 
@@ -385,13 +390,55 @@ def load_crew(path, rig="sweep"):
                 raise ScenarioError(path, f"{key}.interval", f"expected an interval number (1, 2, ...) "
                                                              f"of the EmPower export, got {shown(interval)}")
             curve = read_force_curve(os.path.join(folder, f), rig, interval)
+            fullness = r.get("fullness", "profile")
+            if fullness not in FULLNESS:
+                raise ScenarioError(path, f"{key}.fullness", f"must be one of {', '.join(FULLNESS)}, "
+                                                             f"got {shown(fullness)}")
+            if fullness == "work" and (curve.profile is None or curve.profile.work is None):
+                raise ScenarioError(path, f"{key}.fullness", '"work" needs an EmPower export with a Work '
+                                                             "column (J) for force_curve")
         else:
+            fullness = "profile"
+            if "fullness" in r:
+                raise ScenarioError(path, f"{key}.fullness", "a fullness is chosen only for an EmPower "
+                                                             "export (force_curve)")
             if "interval" in r:
                 raise ScenarioError(path, f"{key}.interval", "an interval is picked only from an "
                                                              "EmPower export (force_curve)")
             peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N", MAX_GATE_FORCE)
-        rowers.append(Rower(nm, mass, stature, side, peak, curve))
+        rowers.append(Rower(nm, mass, stature, side, peak, curve, fullness))
     return Crew(path, name, rowers, cadence)
+
+
+def match_measured_work(crew, scenario):
+    """Set every EmPower curve with a measured work a stroke beside what that
+    work says of it, on ``scenario``'s oar (the lever r_h (L - r_h) / L of
+    components/build.hand_radius and rigging.oar_length), in place.
+
+    ``measured`` gains "work_fullness", the mean gate force over the arc that
+    the work asks for on this lever, over the peak, and "profile_fullness",
+    the same of the monotone cubic through the five points. A rower with
+    ``fullness = "work"`` rows empower.work_curve instead, whose hump does the
+    measured work ("fullness_exponent" q); the default keeps the cubic. Why
+    not by default: how NK turns gate force into work (its levers) is not
+    stated in what was read, and the two readings differ by a third
+    (docs/model-choices.md, "EmPower exports")."""
+    r_h = float(_build.hand_radius(scenario))
+    L = float(scenario["rigging"]["oar_length"])
+    lever = r_h * (L - r_h) / L
+    for r in crew.rowers:
+        c = r.curve
+        if c is None or c.profile is None or c.profile.work is None:
+            continue
+        arc = c.finish_angle - c.catch_angle
+        profile_fill = float(np.sum((c.values[1:] + c.values[:-1]) / 2.0 * np.diff(c.knots)))
+        work_fill = c.profile.work / lever * 180.0 / np.pi / (c.peak * arc)
+        c.measured = {**c.measured, "work_fullness": work_fill, "profile_fullness": profile_fill}
+        if r.fullness == "work":
+            (c.catch_angle, c.finish_angle, c.peak, c.knots, c.values), q = empower.work_curve(
+                c.profile, c.rig, c.path, lever)
+            c.measured["fullness_exponent"] = q
+    return crew
 
 
 # ----------------------------------------------------------------- seating

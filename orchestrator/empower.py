@@ -77,6 +77,7 @@ MEASURED = {
     "stroke_rate": (("stroke rate",), "spm"),
     "speed_gps": (("speed (gps)",), "m/s"),
     "speed_impeller": (("speed (imp)", "imp speed"), "m/s"),
+    "work": (("work",), "joules"),
 }
 
 
@@ -94,12 +95,14 @@ class StrokeProfile:
     stroke_rate: float | None = None      # strokes/min, the same strokes' median (if the export has it)
     boat_speed: float | None = None       # m/s, their median boat speed (GPS, else the impeller's)
     speed_source: str | None = None       # "GPS" or "impeller"
+    work: float | None = None             # J, their median handle work a stroke (one oarlock)
 
     def measured(self, interval=None):
         """What the export says of its strokes beside the curve: {"strokes",
-        "interval", "stroke_rate" /min, "boat_speed" m/s, "speed_source"}."""
+        "interval", "stroke_rate" /min, "boat_speed" m/s, "speed_source",
+        "work" J a stroke at one oarlock}."""
         return {"strokes": self.strokes, "interval": interval, "stroke_rate": self.stroke_rate,
-                "boat_speed": self.boat_speed, "speed_source": self.speed_source}
+                "boat_speed": self.boat_speed, "speed_source": self.speed_source, "work": self.work}
 
 
 SECTIONS = ("per-stroke data:", "session detail data:")   # LiNK 2.x, LiNK 1.x
@@ -226,11 +229,11 @@ def stroke_profile(lines, path, rig, interval=None):
         xs = [s[role] for s in kept if s.get(role) is not None]
         return float(np.median(xs)) if xs else None
 
-    rate, gps, impeller = (median_of(r) for r in MEASURED)
+    rate, gps, impeller, work = (median_of(r) for r in MEASURED)
     speed, source = (gps, "GPS") if gps is not None else (impeller, "impeller") if impeller is not None \
         else (None, None)
     return StrokeProfile(med["catch"], med["slip"], med["finish"], med["wash"], med["peak"] * scale,
-                         med["peak_angle"], len(kept), line0, rate, speed, source)
+                         med["peak_angle"], len(kept), line0, rate, speed, source, work)
 
 
 def profile_points(profile, rig):
@@ -269,3 +272,51 @@ def profile_curve(profile, rig, path):
     f[0] = f[-1] = 0.0
     u = (theta - theta[0]) / (theta[-1] - theta[0])
     return float(angle[0]), float(angle[-1]), float(profile.peak), u, f / profile.peak
+
+
+def work_curve(profile, rig, path, lever):
+    """The drive curve through the profile's five points that does the
+    export's measured work a stroke (``profile.work``, J) on a lever of
+    ``lever`` m (the gate force's moment arm at the handle, r_h (L - r_h) / L,
+    as components/oars.py and power.handle_power have it), in the form
+    profile_curve returns, and the fullness exponent q.
+
+    Between catch + slip and the peak the force rises as F - (F - T)(1 - s)^q,
+    and falls from it to finish - wash as F - (F - T) s^q (s the fraction of
+    the segment); from the catch to the slip point and from the wash point to
+    the finish it is straight. q = 1 is straight throughout; a larger q a
+    fuller hump with a round top. The work fixes q: the handle work is the
+    lever times the force's integral over the arc,
+
+        W = lever (T (slip + wash) / 2 + (finish - wash - catch - slip) (F - (F - T) / (q + 1))) pi / 180.
+
+    A work that no q >= 1 gives through the points (less than the straight
+    profile's, or a mean force above the peak) raises ScenarioError.
+    """
+    angle, force = profile_points(profile, rig)
+    T, F = force[1], force[2]
+    arc_in = angle[3] - angle[1]
+    ends = T * (profile.slip + profile.wash) / 2.0
+    target = profile.work / lever * 180.0 / np.pi          # N deg
+    mean_in = (target - ends) / arc_in if arc_in > 0.0 else np.nan
+    where = f"line {profile.line}"
+    if not (mean_in < F):
+        raise ScenarioError(path, where, f"a median work of {profile.work:g} J a stroke needs a mean force "
+                                         f"of {mean_in:.0f} N between catch + slip and finish - wash, above "
+                                         f"the peak of {F:.0f} N, on this boat's lever ({lever:.3f} m)")
+    q = (F - T) / (F - mean_in) - 1.0
+    if not q >= 1.0:
+        raise ScenarioError(path, where, f"a median work of {profile.work:g} J a stroke is less than a straight "
+                                         f"profile through the five points does on this boat's lever "
+                                         f"({lever:.3f} m)")
+    theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)
+    f = np.interp(theta, angle[[0, 1]], force[[0, 1]], right=np.nan)
+    rise = (theta >= angle[1]) & (theta <= angle[2])
+    fall = (theta > angle[2]) & (theta <= angle[3])
+    tail = theta > angle[3]
+    f[rise] = F - (F - T) * (1.0 - (theta[rise] - angle[1]) / (angle[2] - angle[1])) ** q
+    f[fall] = F - (F - T) * ((theta[fall] - angle[2]) / (angle[3] - angle[2])) ** q
+    f[tail] = T * (angle[4] - theta[tail]) / (angle[4] - angle[3])
+    f[0] = f[-1] = 0.0
+    u = (theta - theta[0]) / (theta[-1] - theta[0])
+    return (float(angle[0]), float(angle[-1]), float(F), u, f / F), float(q)

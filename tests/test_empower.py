@@ -147,15 +147,67 @@ def test_the_export_says_what_rate_and_boat_speed_its_strokes_were_rowed_at(tmp_
         f"{i},{v},{r},{k},500,-55,4,33,10,600,900,{p},-12\n" for k, (i, v, r, p) in enumerate(rows, start=1))
     c = crew_mod.read_force_curve(write(tmp_path, "e.csv", text), "sweep", 1)
     assert c.measured == {"strokes": 5, "interval": 1, "stroke_rate": 35.0, "boat_speed": 5.05,
-                          "speed_source": "GPS"}
+                          "speed_source": "GPS", "work": 900.0}
     code, out, err = run(capsys, "simulate", M4, "--crew", write(tmp_path, "crew.toml", "".join(
         f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
         + ('force_curve = "e.csv"\ninterval = 1\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD")),
         "--engine", "batch")
     assert code == 0, err
-    assert json.loads(out)["measured"] == {"A": c.measured}
+    said = json.loads(out)["measured"]["A"]
+    assert {k: said[k] for k in c.measured} == c.measured and 0.0 < said["profile_fullness"] < 1.0
     assert crew_mod.read_force_curve(EXAMPLE, "sweep").measured["speed_source"] == "GPS"
     # a generic curve says nothing of its strokes
     write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
                                                              for a in range(-60, 41, 5)))
     assert crew_mod.read_force_curve(str(tmp_path / "g.csv")).measured is None
+
+
+WORK_HEADER = HEADER.replace(",Work,", ",Work,")        # the layout's Work column, (Joules)
+
+
+def test_a_work_matched_curve_does_the_measured_work_through_the_five_points(tmp_path, capsys):
+    import rowsim
+    from rowsim import api
+    from rowsim.components import build
+    sc = rowsim.load_scenario(M4)
+    r_h, L = float(build.hand_radius(sc)), sc["rigging"]["oar_length"]
+    lever = r_h * (L - r_h) / L
+    # strokes whose Work column says 900 J (export() writes it): catch -55, finish 33 deg, peak 1000 N
+    path = write(tmp_path, "e.csv", export([(1, -55, 4, 33, 10, 1000, -12)] * 5))
+    crew = write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + ('force_curve = "e.csv"\nfullness = "work"\n' if n == "A" else "peak_force = 1300.0\n")
+        for n in "ABCD"))
+    c = api.load_crew(crew, sc).rowers[0].curve
+    angle = c.catch_angle + c.knots * (c.finish_angle - c.catch_angle)
+    force = c.values * c.peak
+    integral = float(np.sum((force[1:] + force[:-1]) / 2.0 * np.diff(np.radians(angle))))
+    assert integral * lever == pytest.approx(900.0, rel=1e-3)
+    assert np.allclose(curve_at(c, [-55.0, -51.0, -12.0, 23.0, 33.0]), [0.0, 200.0, 1000.0, 200.0, 0.0], atol=1e-6)
+    m = c.measured
+    assert m["work"] == 900.0 and m["fullness_exponent"] >= 1.0
+    assert m["work_fullness"] == pytest.approx(integral / np.radians(88.0) / 1000.0, rel=1e-3)
+    # the default keeps the cubic through the points and says what the work asks for beside it
+    default = write(tmp_path, "crew2.toml", open(crew).read().replace('fullness = "work"\n', ""))
+    d = api.load_crew(default, sc).rowers[0].curve
+    assert "fullness_exponent" not in d.measured and d.measured["work_fullness"] == pytest.approx(m["work_fullness"])
+    assert d.measured["profile_fullness"] < d.measured["work_fullness"]
+    del path
+
+
+@pytest.mark.parametrize("rower, work, needle", [
+    ('force_curve = "e.csv"\nfullness = "full"\n', 900, "rower[1].fullness: must be one of profile, work"),
+    ('peak_force = 1300.0\nfullness = "work"\n', 900, "rower[1].fullness: a fullness is chosen only"),
+    ('force_curve = "g.csv"\nfullness = "work"\n', 900, 'rower[1].fullness: "work" needs an EmPower export'),
+    ('force_curve = "e.csv"\nfullness = "work"\n', 5000, "above the peak"),
+    ('force_curve = "e.csv"\nfullness = "work"\n', 100, "less than a straight profile"),
+])
+def test_a_bad_fullness_exits_2(tmp_path, capsys, rower, work, needle):
+    write(tmp_path, "e.csv", export([(1, -55, 4, 33, 10, 1000, -12)] * 5).replace(",600,900,", f",600,{work},"))
+    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
+                                                             for a in range(-60, 41, 5)))
+    crew = write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + (rower if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
+    assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
