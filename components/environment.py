@@ -123,7 +123,10 @@ def friction_water(sc):
     w = sc["water"]
     T = sc.get("environment", {}).get("water_temperature", REFERENCE_WATER_TEMPERATURE)
     # an FMU's parameter 0 stands for "not given" (fmu_build.default_parameters)
-    nu = w["kinematic_viscosity"] if w.get("kinematic_viscosity") else water_viscosity(T)
+    # given (a float, or a study's array), else from the temperature; 0 is the
+    # FMUs' "not given" (an FMU parameter cannot be absent)
+    given = w.get("kinematic_viscosity")
+    nu = given if given is not None and np.all(np.asarray(given) > 0.0) else water_viscosity(T)
     rho = w["density"] * water_density(T) / water_density(REFERENCE_WATER_TEMPERATURE)
     return rho, nu
 

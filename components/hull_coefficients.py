@@ -90,6 +90,9 @@ def read(path, boat_file):
             raise ValueError(f"{path} is larger than {MAX_BYTES // 1_000_000} MB, so not a coefficient "
                              "file; " + regenerate_hint(boat_file))
         data = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise ValueError(f"cannot read coefficient file {path} (nested too deep to be one); "
+                         + regenerate_hint(boat_file)) from None
     except FileNotFoundError:
         raise ValueError(f"no coefficient file {path}; " + regenerate_hint(boat_file)) from None
     except ValueError as exc:

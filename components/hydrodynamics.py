@@ -176,8 +176,11 @@ class Hydrodynamics:
         self.drag_scale = drag_scale
         self.frequency = frequency
         area, span, self.fin_x, self.fin_z = fin
-        lift_slope = np.pi * (2.0 * span ** 2 / area) / 2.0 if area > 0 else 0.0
-        self.fin_coefficient = 0.5 * rho * area * lift_slope      # N s^2/m^2 per (m/s)^2
+        # 1/2 rho A C_La with C_La = pi AR / 2, AR = 2 span^2 / A: 1/2 rho pi span^2, and
+        # nothing without a fin (floats or a study's arrays of areas alike)
+        self.fin_coefficient = np.where(np.asarray(area) > 0.0, 0.5 * rho * np.pi * span ** 2, 0.0)
+        if self.fin_coefficient.ndim == 0:
+            self.fin_coefficient = float(self.fin_coefficient)
         draft = shape.draft_ratio * shape.section_radius             # largest section depth
         self.hull_lift_coefficient = 0.5 * rho * np.pi * draft ** 2   # N s^2/m^2
         self.x_s, self.dx = shape.station_x()
@@ -303,7 +306,7 @@ class Hydrodynamics:
         p, r = angular_velocity_boat[..., 0], angular_velocity_boat[..., 2]
         F_fin = -self.fin_coefficient * np.abs(u) * (v + r * self.fin_x - p * self.fin_z)
         K_psi, C_psi = self.steering
-        if K_psi or C_psi:
+        if np.any(K_psi) or np.any(C_psi):
             yaw = np.arctan2(rotation[..., 1, 0], rotation[..., 0, 0])
             F_fin = F_fin + (-K_psi * yaw - C_psi * r) / self.fin_x
         zero = 0.0 * R_drag

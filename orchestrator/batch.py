@@ -408,8 +408,13 @@ class BatchEngine:
         """The values of the varied keys at which first guesses are expanded:
         ``centre`` (a study's input means) or the scenario's own (the race case)."""
         centre = self.centre or {}
-        return {k: float(centre[k]) if k in centre else base_value(self.scenario, k)
-                for k in self.values}
+
+        def own(k):
+            try:
+                return base_value(self.scenario, k)
+            except KeyError:          # a key the file leaves to its default (water.kinematic_viscosity)
+                return float(np.mean(self.values[k]))
+        return {k: float(centre[k]) if k in centre else own(k) for k in self.values}
 
     def centre_guess(self, coords):
         """First guesses and preconditioners from the orbit at the centre values

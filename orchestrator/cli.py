@@ -34,7 +34,6 @@ import argparse
 import contextlib
 import gc
 import io
-import json
 import math
 import os
 import re
@@ -248,7 +247,7 @@ def cmd_validate(args):
     progress = None if args.json else (lambda line: print(line, file=sys.stderr, flush=True))
     result = api.validate(args.results, workers=args.workers, progress=progress, hold=args.hold,
                           drive=args.drive, overrides=args.set, drag_scale=args.drag_scale)
-    print(json.dumps(result, indent=2) if args.json else olympic.table(result))
+    print(output.dumps(result) if args.json else olympic.table(result))
     return 0
 
 
@@ -256,7 +255,7 @@ def cmd_study(args):
     from . import api, study
     if args.report_only:
         path, summary = study.report_only(args.report_only)
-        print(json.dumps(summary, indent=2) if args.json else f"report rebuilt: {path}")
+        print(output.dumps(summary) if args.json else f"report rebuilt: {path}")
         return 0
     if not args.study:
         raise UsageError("study: give a study file or --report-only DIR")
@@ -273,7 +272,7 @@ def cmd_study(args):
         return _interrupted(exc)
     summary = result.summary
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(output.dumps(summary))
     else:
         for out, e in summary["outputs"].items():
             print(f"{out}: mean {e['mean']:.5g} {e['unit']}, std {e['std']:.3g}, order {e['order']} "
@@ -391,7 +390,7 @@ def _report_simulation(result, wall, as_json, out, heading=None):
     from ``wall`` includes the writing. Exit status 0."""
     if as_json:
         result.metrics["wall_time"] = time.perf_counter() - wall
-        print(json.dumps(result.metrics, indent=2))
+        print(output.dumps(result.metrics))
         return 0
     folder = result.write(out)
     result.metrics["wall_time"] = time.perf_counter() - wall
@@ -425,7 +424,7 @@ def cmd_race(args):
         sys.stderr.write("\n")
     if args.json:
         result.wall_time = time.perf_counter() - wall
-        print(json.dumps(result.metrics, indent=2))
+        print(output.dumps(result.metrics))
         return 0
     folder = result.write(args.out) if args.engine == "batch" else None
     result.wall_time = time.perf_counter() - wall
@@ -453,7 +452,7 @@ def cmd_lineup(args):
     if tty:
         sys.stderr.write("\n")
     if args.json:
-        print(json.dumps({k: result[k] for k in ("evaluated", "orders", "wall_time")}, indent=2))
+        print(output.dumps({k: result[k] for k in ("evaluated", "orders", "wall_time")}))
     else:
         print(format_lineup(result, args.top, crew.name, sc["boat"]["name"]))
     if result["failed"]:
@@ -586,7 +585,7 @@ def cmd_posture(args):
                       args.scenario)
     p = api.posture(sc)
     if args.json:
-        print(json.dumps(p, indent=2))
+        print(output.dumps(p))
         return 0
     print("seat  shin at catch  knee at catch  knee at finish  elbow at catch  elbow at finish (deg)")
     for r in p["seats"]:
@@ -614,8 +613,8 @@ def cmd_calibrate(args):
     scale, v, hist, converged = calibrate_drag(
         b.scenario, args.target, speed=speed,
         report=lambda s, v: sys.stderr.write(f"drag_scale {s:.5f}: V_X {v:.5f} m/s\n"))
-    print(json.dumps({"drag_scale": scale, "mean_surge_velocity": v, "drive": args.drive,
-                      "converged": converged, "history": [list(h) for h in hist]}, indent=2))
+    print(output.dumps({"drag_scale": scale, "mean_surge_velocity": v, "drive": args.drive,
+                        "converged": converged, "history": [list(h) for h in hist]}))
     if not converged:
         print(f"rowsim: drag_scale not converged in {len(hist)} runs (V_X {v:.5f} m/s against "
               f"{args.target:g})", file=sys.stderr)
@@ -653,7 +652,7 @@ def cmd_hull(args):
     with output.writing(out):
         hull_bem.write(result, out)
     if args.json:
-        print(json.dumps({**hull_bem.summary_json(result), "data_file": out}, indent=2))
+        print(output.dumps({**hull_bem.summary_json(result), "data_file": out}))
     else:
         k = result["stroke_index"]
         A, B, K = (np.array(result[n][k]) if n != "hydrostatic_stiffness" else np.array(result[n])

@@ -386,7 +386,7 @@ def load_crew(path, rig="sweep"):
                 raise ScenarioError(path, f"{key}.force_curve", f"expected a file name, got {shown(f)}")
             interval = r.get("interval")
             if interval is not None and (isinstance(interval, bool) or not isinstance(interval, int)
-                                         or interval < 1):
+                                         or not 1 <= interval <= 100_000):
                 raise ScenarioError(path, f"{key}.interval", f"expected an interval number (1, 2, ...) "
                                                              f"of the EmPower export, got {shown(interval)}")
             curve = read_force_curve(os.path.join(folder, f), rig, interval)
@@ -395,8 +395,8 @@ def load_crew(path, rig="sweep"):
                 raise ScenarioError(path, f"{key}.fullness", f"must be one of {', '.join(FULLNESS)}, "
                                                              f"got {shown(fullness)}")
             if fullness == "work" and (curve.profile is None or curve.profile.work is None):
-                raise ScenarioError(path, f"{key}.fullness", '"work" needs an EmPower export with a Work '
-                                                             "column (J) for force_curve")
+                raise ScenarioError(path, f"{key}.fullness", '"work" needs an EmPower export whose strokes '
+                                                             "give their Work (J) for force_curve")
         else:
             fullness = "profile"
             if "fullness" in r:

@@ -301,12 +301,12 @@ def work_curve(profile, rig, path, lever):
     mean_in = (target - ends) / arc_in if arc_in > 0.0 else np.nan
     where = f"line {profile.line}"
     if not (mean_in < F):
-        raise ScenarioError(path, where, f"a median work of {profile.work:g} J a stroke needs a mean force "
-                                         f"of {mean_in:.0f} N between catch + slip and finish - wash, above "
+        raise ScenarioError(path, where, f"a median work of {profile.work:.6g} J a stroke needs a mean force "
+                                         f"of {mean_in:.4g} N between catch + slip and finish - wash, above "
                                          f"the peak of {F:.0f} N, on this boat's lever ({lever:.3f} m)")
     q = (F - T) / (F - mean_in) - 1.0
     if not q >= 1.0:
-        raise ScenarioError(path, where, f"a median work of {profile.work:g} J a stroke is less than a straight "
+        raise ScenarioError(path, where, f"a median work of {profile.work:.6g} J a stroke is less than a straight "
                                          f"profile through the five points does on this boat's lever "
                                          f"({lever:.3f} m)")
     theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)

@@ -144,20 +144,33 @@ def default_results():
     return os.path.join(STUDIES, "results.toml")
 
 
+# s: the 2000 m times a results file may give, far outside every event's
+# (the eights' bests near 5:18, the lightweight single's near 7:24)
+RACE_TIME = (240.0, 900.0)
+# the athlete classes' ranges, far outside any class's: W per rower (the
+# elite men's race power is 487 W), strokes/min, and the drive's share of the
+# stroke and its least length (s; measured drives last 0.7 to 1.1 s)
+ROWER_POWER_MAX = 2000.0
+EVENT_CADENCE = (10.0, 70.0)
+DRIVE_SHARE_MAX = 0.8
+DRIVE_TIME_MIN = 0.2
+
+
 def parse_time(text, path, key):
     """Seconds from "m:ss.cc" (or "ss.cc"); ScenarioError naming the key otherwise."""
     try:
         parts = text.split(":")
-        if len(parts) > 2 or not all(re.fullmatch(r"\s*\d+(\.\d+)?\s*", p) for p in parts[-1:]) \
-                or not all(re.fullmatch(r"\s*\d{1,3}\s*", p) for p in parts[:-1]):
+        if len(parts) > 2 or not all(re.fullmatch(r"\s*[0-9]+(\.[0-9]+)?\s*", p) for p in parts[-1:]) \
+                or not all(re.fullmatch(r"\s*[0-9]{1,3}\s*", p) for p in parts[:-1]):
             raise ValueError
         seconds = float(parts[-1]) + (60.0 * int(parts[0]) if len(parts) == 2 else 0.0)
         if len(parts) == 2 and not 0.0 <= float(parts[-1]) < 60.0:
             raise ValueError
     except ValueError:
         raise ScenarioError(path, key, f"expected a time \"m:ss.cc\", got {_scenario.shown(text)}") from None
-    if not (math.isfinite(seconds) and seconds > 0.0):
-        raise ScenarioError(path, key, f"must be a positive time, got {_scenario.shown(text)}")
+    if not (math.isfinite(seconds) and RACE_TIME[0] <= seconds <= RACE_TIME[1]):
+        raise ScenarioError(path, key, f"must be a 2000 m time between {RACE_TIME[0] // 60:.0f} and "
+                                       f"{RACE_TIME[1] // 60:.0f} minutes, got {_scenario.shown(text)}")
     return seconds
 
 
@@ -241,6 +254,14 @@ def load_results(path=None):
         events[name] = e
     if not any(e["fit"] for e in events.values()):
         raise ScenarioError(path, "event", "no event is marked fit = true")
+    for name, e in events.items():       # each event's boat is of its type (a 2x is no M1x)
+        try:
+            kind = boat_type(_scenario.load(e["boat"]))
+        except ScenarioError as exc:
+            raise ScenarioError(path, f"event.{name}.boat", str(exc)) from None
+        if not name.endswith(kind):
+            raise ScenarioError(path, f"event.{name}.boat", f"{os.path.basename(e['boat'])} is a {kind}, "
+                                                            f"not the boat of the {name}")
     return {"path": path, "drag_scale_start": float(start), "events": events}
 
 
@@ -260,16 +281,20 @@ def load_athletes(path):
     if isinstance(table, dict) and "rower_power" in table:     # optional: needed by hold "power"
         table = dict(table)
         power = table.pop("rower_power")
-        if not (_scenario.real_number(power) or 0.0) > 0.0:
+        if not 0.0 < (_scenario.real_number(power) or 0.0) <= ROWER_POWER_MAX:
             raise ScenarioError(path, "athlete.rower_power",
-                                f"must be a positive power in W, got {_scenario.shown(power)}")
+                                f"must be a power above 0 and at most {ROWER_POWER_MAX:g} W, "
+                                f"got {_scenario.shown(power)}")
     a = _typed(table, ATHLETE_KEYS, path, "athlete.")
     a["rower_power"] = None if power is None else float(power)
     if a["sex"] not in ("female", "male"):
         raise ScenarioError(path, "athlete.sex", f"must be one of female, male, got {_scenario.shown(a['sex'])}")
-    for k in ("mass", "stature", "fx_max", "cox_mass"):
-        if not a[k] > 0.0:
-            raise ScenarioError(path, f"athlete.{k}", f"must be > 0, got {a[k]}")
+    # (low, high): a rower's and a cox's mass kg, a stature m, a peak force N,
+    # as the scenario's ceilings (orchestrator/scenario.py)
+    for k, (lo, hi) in {"mass": (20.0, 300.0), "stature": (1.0, 2.5), "fx_max": (0.0, 20000.0),
+                        "cox_mass": (0.0, 300.0)}.items():
+        if not lo < a[k] <= hi:
+            raise ScenarioError(path, f"athlete.{k}", f"must lie in ({lo:g}, {hi:g}], got {a[k]:g}")
     events = {}
     for boat, row in (data.get("event") or {}).items():
         keys = {"cadence": "float", "drive_time": "float"}
@@ -281,9 +306,14 @@ def load_athletes(path):
             raise ScenarioError(path, f"event.{boat}.catch_angle", f"must lie in (-89, 0) deg, got {e['catch_angle']}")
         if "finish_angle" in e and not 0.0 < e["finish_angle"] < 89.0:
             raise ScenarioError(path, f"event.{boat}.finish_angle", f"must lie in (0, 89) deg, got {e['finish_angle']}")
-        if not (e["cadence"] > 0 and 0 < e["drive_time"] < 60.0 / e["cadence"]):
+        if not EVENT_CADENCE[0] <= e["cadence"] <= EVENT_CADENCE[1]:
+            raise ScenarioError(path, f"event.{boat}.cadence", f"a race rate from {EVENT_CADENCE[0]:g} to "
+                                                               f"{EVENT_CADENCE[1]:g} /min, got {e['cadence']:g}")
+        if not DRIVE_TIME_MIN <= e["drive_time"] <= DRIVE_SHARE_MAX * 60.0 / e["cadence"]:
             raise ScenarioError(path, f"event.{boat}.drive_time",
-                                "drive time and cadence must give 0 < drive time < stroke period")
+                                f"must be at least {DRIVE_TIME_MIN:g} s and at most {DRIVE_SHARE_MAX:g} of the "
+                                f"stroke period ({60.0 / e['cadence']:.3f} s at {e['cadence']:g} /min), "
+                                f"got {e['drive_time']:g}")
         events[boat] = e
     return {"athlete": a, "event": events}
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import json
 import os
 import shutil
 import tempfile
@@ -138,6 +139,29 @@ def _draw_plots(folder, names, data, t_from):
     plt.close(fig)
     paths.append(p)
     return paths
+
+
+def finite(obj):
+    """``obj`` with every non-finite float (nan, inf) replaced by None, through
+    dicts, lists and tuples: JSON has no NaN or Infinity, and a reader of
+    rowsim's JSON (a coach's script, another tool) need not know Python's
+    extension (a leave-one-out error of an output no input moves is inf).
+
+    >>> finite({"a": float("inf"), "b": [1.0, float("nan")], "c": "x"})
+    {'a': None, 'b': [1.0, None], 'c': 'x'}
+    """
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    return obj
+
+
+def dumps(obj):
+    """Strict JSON text of ``obj`` (``finite``), indented as rowsim prints it."""
+    return json.dumps(finite(obj), indent=2, allow_nan=False)
 
 
 def check_out(path, kind="folder", option="--out"):

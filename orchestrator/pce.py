@@ -373,6 +373,10 @@ def binned_kde(y, grid, bins=4096):
     y = np.asarray(y, dtype=float)
     grid = np.asarray(grid, dtype=float)
     h = np.std(y, ddof=1) * len(y) ** (-1.0 / 5.0)
+    if not (np.isfinite(h) and h > 1e-12 * max(1.0, float(np.max(np.abs(y))))):
+        # samples that do not spread (an output no input moves): a point mass,
+        # which no density on a grid draws
+        return np.zeros_like(grid)
     lo = min(y.min(), grid.min()) - 4.0 * h
     hi = max(y.max(), grid.max()) + 4.0 * h
     dx = (hi - lo) / (bins - 1)

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from . import study_analysis, study_definition, study_evaluation, study_executors
+from . import output, study_analysis, study_definition, study_evaluation, study_executors
 from .errors import ClusterError, ScenarioError, StorageError, StudyFailed, UsageError  # noqa: F401 (StudyFailed: raised by the analysis, importable from here)
 from .study_definition import OUTPUTS, load_study  # noqa: F401 (load_study: importable from here)
 from .study_store import Store
@@ -137,7 +137,7 @@ def _write_json(path, data):
     tmp = path + ".tmp"
     try:
         with open(tmp, "w") as fh:
-            json.dump(data, fh, indent=2)
+            fh.write(output.dumps(data))
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -214,14 +214,30 @@ def report_only(folder):
     for name in ("summary.json", "expansions.json", "study.sqlite"):
         if not os.path.exists(os.path.join(folder, name)):
             raise ScenarioError(folder, None, f"no {name} here: not a finished study folder")
-    with open(os.path.join(folder, "summary.json")) as fh:
-        summary = json.load(fh)
-    with open(os.path.join(folder, "expansions.json")) as fh:
-        expansions = json.load(fh)
-    store = Store.open(folder)
+    import sqlite3
+    what = None
     try:
-        st = store.study()
-        rows = store.results()
-    finally:
-        store.close()
-    return write_report_from(folder, st, summary, expansions, rows), summary
+        what = "summary.json"
+        with open(os.path.join(folder, what), "rb") as fh:
+            summary = json.loads(fh.read().decode("utf-8"))
+        if not isinstance(summary, dict):
+            raise ValueError("expected a JSON object")
+        what = "expansions.json"
+        with open(os.path.join(folder, what), "rb") as fh:
+            expansions = json.loads(fh.read().decode("utf-8"))
+        if not isinstance(expansions, dict):
+            raise ValueError("expected a JSON object")
+        what = "study.sqlite"
+        store = Store.open(folder)
+        try:
+            st = store.study()
+            rows = store.results()
+        finally:
+            store.close()
+        what = "the saved study"
+        return write_report_from(folder, st, summary, expansions, rows), summary
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError, sqlite3.Error) as exc:
+        # a file of the folder that is not what rowsim wrote there (edited, cut short)
+        raise ScenarioError(os.path.join(folder, what) if what != "the saved study" else folder, None,
+                            f"cannot rebuild the report from {what} ({type(exc).__name__}: {exc}); "
+                            "rerun the study into a new folder") from None

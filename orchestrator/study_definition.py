@@ -13,6 +13,8 @@ from __future__ import annotations
 import hashlib
 import os
 
+from rowsim.components import hull_coefficients
+
 from . import drive_time, scenario as scenario_mod
 from .scenario import Field, ScenarioError, _check_value, shown
 
@@ -114,9 +116,11 @@ def load_study(path):
              f'"water" on the batched engine takes the blade law at normal flow ({st["scenario"]} '
              "gives rigging.blade_lift_coefficient)")
         for i, inp in enumerate(st["inputs"]):
-            need(not str(inp.get("key", "")).startswith("technique.drive_time"), f"inputs[{i}].key",
+            need(not (isinstance(inp, dict) and str(inp.get("key", "")).startswith("technique.drive_time")),
+                 f"inputs[{i}].key",
                  'engine.drive = "water" finds each sample\'s drive time; it cannot be an input')
-    names = set()
+    names, keys = set(), {}
+    coefficients = sc["hydrodynamics"].get("coefficients")
     for i, inp in enumerate(st["inputs"]):
         where = f"inputs[{i}]"
         need(isinstance(inp, dict), where, "expected a table")
@@ -137,15 +141,32 @@ def load_study(path):
         spec = scenario_mod._spec_for(str(inp["key"]).split("."))
         need(isinstance(inp["key"], str) and isinstance(spec, Field) and spec.kind == "float",
              f"{where}.key", f"{shown(inp['key'])} names no numeric scenario value")
+        need(inp["key"] not in keys, f"{where}.key", f"{inp['key']} is inputs[{keys.get(inp['key'])}]'s key too")
+        keys[inp["key"]] = i
+        if coefficients:
+            need(inp["key"] not in hull_coefficients.RECORD_KEYS + hull_coefficients.OPTIONAL_RECORD_KEYS,
+                 f"{where}.key", f"the scenario's hull coefficient file was computed for one "
+                                 f"{inp['key']}: vary it in a scenario without hydrodynamics.coefficients "
+                                 "(the strip estimates), or compute a file per value (rowsim hull)")
         try:
             scenario_mod.with_overrides(sc, [f"{inp['key']}={inp['mean']!r}"], st["scenario_path"])
         except ScenarioError as exc:
             raise ScenarioError(path, f"{where}.key", exc.message if exc.key == inp["key"] else str(exc)) from None
+        if coefficients and inp["key"] == "technique.cadence":
+            table = scenario_mod.read_coefficients(coefficients, coefficients)["cadences"]
+            need(min(table) <= inp["mean"] <= max(table), f"{where}.mean",
+                 f"cadence {shown(inp['mean'])} /min outside the cadences tabulated in "
+                 f"{os.path.basename(coefficients)} ({min(table):g}..{max(table):g} /min)")
     point = st.get("point", {})
     need(isinstance(point, dict), "point", "expected a table of input name = value")
+    by_name = {inp["name"]: inp["key"] for inp in st["inputs"]}
     for k, v in point.items():
         need(k in names, f"point.{k}", "names no input")
         check(v, POINT, f"point.{k}")
+        try:                                  # a value the scenario itself would take
+            scenario_mod.with_overrides(sc, [f"{by_name[k]}={v!r}"], st["scenario_path"])
+        except ScenarioError as exc:
+            raise ScenarioError(path, f"point.{k}", exc.message) from None
     from .pce import n_terms
     biggest = max(st["orders"])
     terms = n_terms(len(st["inputs"]), biggest)

@@ -24,6 +24,11 @@ BATCHABLE = ("technique.cadence", "technique.fx_max", "technique.fz_max", "techn
              "technique.fz_min", "crew.mass")
 
 
+def _batchable(keys):
+    return all(k in BATCHABLE or (k.startswith("seat.") and k.rsplit(".", 1)[1] in ("mass", "fx_max"))
+               for k in keys)
+
+
 def evaluate_chunk(scenario, keys, x, engine):
     """Run one chunk of samples (x: (n, len(keys)) physical inputs) in the batched engine.
 
@@ -41,18 +46,20 @@ def evaluate_chunk(scenario, keys, x, engine):
     idx = np.flatnonzero(valid)
     if idx.size == 0:
         return v, eta, failures, fallback
-    batchable = all(k in BATCHABLE or (k.startswith("seat.") and k.rsplit(".", 1)[1] in ("mass", "fx_max"))
-                    for k in keys)
+    batchable = _batchable(keys)
     groups = [idx] if batchable else [np.array([i]) for i in idx]
     if engine.get("drive", "measured") == "water":
         return _evaluate_water(scenario, keys, x, engine, groups, v, eta, failures, fallback)
     for g in groups:
-        e = BatchEngine(scenario, {k: x[g, j] for j, k in enumerate(keys)},
-                        steps_per_stroke=engine["steps_per_stroke"],
-                        transient_strokes=engine["transient_strokes"], centre=engine.get("centre"),
-                        spread=engine.get("spread"))
         try:
-            r = e.run()
+            sc_g, values = group_values(scenario, keys, x, g, batchable)
+            r = BatchEngine(sc_g, values, steps_per_stroke=engine["steps_per_stroke"],
+                            transient_strokes=engine["transient_strokes"], centre=engine.get("centre"),
+                            spread=engine.get("spread")).run()
+        except ScenarioError as exc:          # a value the units refuse for these samples
+            for gi in g:
+                failures[gi] = f"unphysical input: {exc.key}: {exc.message}"
+            continue
         except NUMERICAL_ERRORS as exc:       # values no boat has: these samples failed
             for gi in g:
                 failures[gi] = str(numerical_failure(exc))
@@ -63,16 +70,34 @@ def evaluate_chunk(scenario, keys, x, engine):
     return v, eta, failures, fallback
 
 
+def group_values(scenario, keys, x, g, batchable):
+    """(scenario, {key: (n,) array}) for the samples ``g``: the keys the
+    batched engine takes as arrays (BATCHABLE, a seat's mass and peak force)
+    as arrays over the group; any other key (the rigging, a seat's position,
+    the hull) in a group of one sample as that sample's scenario, with floats,
+    as a single simulation has it."""
+    if batchable:
+        return scenario, {k: x[g, j] for j, k in enumerate(keys)}
+    (i,) = g
+    return scenario_mod.with_values(scenario, [(k, float(x[i, j])) for j, k in enumerate(keys)], "sample",
+                                    check_coefficients=False), {}
+
+
 def _evaluate_water(scenario, keys, x, engine, groups, v, eta, failures, fallback):
     """``evaluate_chunk`` with engine.drive "water": each group of samples at
     the drive times the water asks for (drive_time.batch_run)."""
     from . import drive_time
+    batchable = _batchable(keys)
     for g in groups:
         try:
-            r = drive_time.batch_run(scenario, {k: x[g, j] for j, k in enumerate(keys)},
-                                     engine["steps_per_stroke"],
+            sc_g, values = group_values(scenario, keys, x, g, batchable)
+            r = drive_time.batch_run(sc_g, values, engine["steps_per_stroke"],
                                      transient_strokes=engine["transient_strokes"],
                                      centre=engine.get("centre"), spread=engine.get("spread"))
+        except ScenarioError as exc:
+            for gi in g:
+                failures[gi] = f"unphysical input: {exc.key}: {exc.message}"
+            continue
         except NUMERICAL_ERRORS as exc:
             for gi in g:
                 failures[gi] = str(numerical_failure(exc))
@@ -211,7 +236,23 @@ def validate_samples(scenario, keys, x):
         except ScenarioError as exc:
             failures[s] = f"unphysical input: {exc.key}: {exc.message}"
             valid[s] = False
+    _check_cadence_table(scenario, keys, x, valid, failures)
     return valid, failures
+
+
+def _check_cadence_table(scenario, keys, x, valid, failures):
+    """Samples whose cadence lies outside the hull coefficient file's table
+    fail alone (boat.hull_coefficients refuses the whole batch otherwise)."""
+    file = scenario["hydrodynamics"].get("coefficients")
+    if not file or "technique.cadence" not in keys:
+        return
+    freqs = np.asarray(scenario_mod.read_coefficients(file, file)["frequencies"], dtype=float)
+    w = 2.0 * np.pi * x[:, keys.index("technique.cadence")] / 60.0
+    for s in np.flatnonzero(valid & ((w < freqs[0]) | (w > freqs[-1]))):
+        valid[s] = False
+        failures[s] = (f"unphysical input: technique.cadence: {x[s, keys.index('technique.cadence')]:g} /min "
+                       f"outside the cadences tabulated in {os.path.basename(file)} "
+                       f"({60.0 * freqs[0] / (2.0 * np.pi):g}..{60.0 * freqs[-1] / (2.0 * np.pi):g} /min)")
 
 
 # the tables whose values the hull coefficient file's check reads

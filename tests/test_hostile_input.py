@@ -9,6 +9,7 @@ import subprocess
 import sys
 import zipfile
 
+import numpy as np
 import pytest
 
 import fuzzing
@@ -429,3 +430,138 @@ def test_an_unreachable_scheduler_leaves_no_study_folder(tmp_path, capsys):
                             "tcp://127.0.0.1:1", "--out", str(out))
     one_line(code, err, "cannot reach the Dask scheduler")
     assert not out.exists()
+
+
+# ------------------------------------------------------------------------------
+# The second audit (study, validate, coefficient and EmPower files)
+
+def small_study(folder, inputs, extra=""):
+    text = open(os.path.join(STUDIES, "lw1x_paper.toml")).read()
+    head = text[:text.index("[[inputs]]")].replace("samples = 256", "samples = 8").replace(
+        "orders = [1, 2, 3]", "orders = [1]")
+    path = folder / "study.toml"
+    path.write_text(head + extra + "".join(
+        f'[[inputs]]\nname = "{n}"\nkey = "{k}"\ndistribution = "normal"\nmean = {m!r}\nstd = {s!r}\nunit = "-"\n\n'
+        for n, k, m, s in inputs))
+    return str(path)
+
+
+def test_a_study_varies_the_rigging_and_an_output_no_input_moves(folder, capsys):
+    path = small_study(folder, [("oar", "rigging.oar_length", 2.88, 0.02),
+                                ("wind", "environment.wind_direction", 10.0, 2.0)])
+    code, out, err = run(capsys, "study", path, "--out", str(folder / "st"), "--workers", "1", "--json")
+    assert code == 0, err
+    summary = json.loads(out)                     # strict JSON: no NaN or Infinity anywhere
+    json.loads((folder / "st" / "summary.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    v = summary["outputs"]["mean_surge_velocity"]["sensitivities"]
+    assert v["oar"] < 0.0 and abs(v["wind"]) < 1e-4           # a longer oar is heavier gearing; still air (the fit's noise)
+
+
+@pytest.mark.parametrize("inputs, extra, needle", [
+    ([("a", "technique.cadence", 30.0, 1.0), ("b", "technique.cadence", 31.0, 1.0)], "",
+     "inputs[1].key: technique.cadence is inputs[0]'s key too"),
+    ([("a", "hull.length", 7.0, 0.1)], "", "inputs[0].key: the scenario's hull coefficient file"),
+    ([("a", "technique.cadence", 60.0, 1.0)], "", "inputs[0].mean: cadence 60.0 /min outside the cadences"),
+    ([("a", "technique.cadence", 30.0, 1.0)], "[point]\na = -30.0\n", "point.a: must be > 0"),
+])
+def test_bad_study_inputs_exit_2_before_the_folder(folder, capsys, inputs, extra, needle):
+    path = small_study(folder, inputs, extra)
+    code, out, err = run(capsys, "study", path, "--out", str(folder / "st"), "--workers", "1")
+    one_line(code, err, "study.toml: " + needle.split(":")[0], needle)
+    assert not (folder / "st").exists()
+
+
+def test_a_study_whose_inputs_are_not_tables_with_the_water_drive(folder, capsys):
+    path = folder / "s.toml"
+    path.write_text(f'scenario = "{os.path.join(STUDIES, "boats", "m1x.toml")}"\nsampler = "monte-carlo"\n'
+                    'samples = 8\nseed = 1\noutputs = ["mean_surge_velocity"]\norders = [1]\ninputs = [1, 2]\n'
+                    '[engine]\ndrive = "water"\n')
+    code, out, err = run(capsys, "study", str(path), "--out", str(folder / "st"))
+    one_line(code, err, "s.toml: inputs[0]", "expected a table")
+
+
+def test_samples_outside_the_coefficient_table_fail_alone(folder):
+    from rowsim import study_evaluation
+    sc = rowsim.load_scenario(LW1X)
+    x = np.array([[30.0], [8.0], [31.0]])
+    valid, failures = study_evaluation.validate_samples(sc, ["technique.cadence"], x)
+    assert valid.tolist() == [True, False, True] and "outside the cadences tabulated" in failures[1]
+
+
+@pytest.mark.parametrize("name, text, needle", [
+    ("summary.json", "{bad", "summary.json: cannot rebuild the report"),
+    ("summary.json", "[1]", "expected a JSON object"),
+    ("study.sqlite", "not a database at all, but long enough to look like one..........", "study.sqlite"),
+])
+def test_report_only_on_a_damaged_folder(folder, capsys, name, text, needle):
+    path = small_study(folder, [("a", "technique.cadence", 30.0, 1.0)])
+    out = folder / "st"
+    assert main(["study", path, "--out", str(out), "--workers", "1"]) == 0
+    capsys.readouterr()
+    (out / name).write_text(text)
+    code, stdout, err = run(capsys, "study", "--report-only", str(out))
+    one_line(code, err, needle)
+
+
+def test_batched_keys_that_were_one_value_for_all_now_vary():
+    """The fin's area, the rudder's stiffness and the water's viscosity as
+    arrays over samples: each sample rows as it does alone (floats)."""
+    from rowsim import batch
+    sc = rowsim.load_scenario(os.path.join(STUDIES, "m4_race.toml"))
+    for key, values in (("hull.fin.area", [0.01, 0.02]), ("hull.fin.steering_stiffness", [0.0, 50.0]),
+                        ("water.kinematic_viscosity", [1.0e-6, 1.3e-6])):
+        both = batch.BatchEngine(sc, {key: np.array(values)}, steps_per_stroke=30).run().mean_surge_velocity
+        alone = [batch.BatchEngine(rowsim.load_scenario(os.path.join(STUDIES, "m4_race.toml"), {key: v}), {},
+                                   steps_per_stroke=30).run().mean_surge_velocity[0] for v in values]
+        assert np.allclose(both, alone, rtol=0, atol=1e-6), (key, both, alone)    # the orbit search's tolerance
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("rower_power", "1e308", "athlete.rower_power: must be a power above 0 and at most 2000 W"),
+    ("cox_mass", "1e300", "athlete.cox_mass: must lie in"),
+])
+def test_athlete_values_beyond_any_class(tmp_path, key, value, needle):
+    text = open(os.path.join(STUDIES, "athletes", "elite_men.toml")).read()
+    lines = [f"{key} = {value}" if line.startswith(f"{key} = ") else line for line in text.splitlines()]
+    path = tmp_path / "men.toml"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ScenarioError, match=needle.replace("(", r"\(")):
+        olympic.load_athletes(str(path))
+
+
+@pytest.mark.parametrize("old, new, needle", [
+    ('cadence = 34.0', 'cadence = 5.0', "cadence: a race rate from 10 to 70"),
+    ('drive_time = 0.97', 'drive_time = 1.7', "drive_time: must be at least 0.2 s and at most 0.8"),
+])
+def test_event_rates_and_drive_times_beyond_any_race(tmp_path, old, new, needle):
+    text = open(os.path.join(STUDIES, "athletes", "elite_men.toml")).read()
+    i = text.index('[event."1x"]')
+    j = text.index("\n[", i + 1)
+    block = text[i:j]
+    import re as _re
+    block = _re.sub(r"cadence = [0-9.]+", new if new.startswith("cadence") else r"\g<0>", block)
+    block = _re.sub(r"drive_time = [0-9.]+", new if new.startswith("drive_time") else r"\g<0>", block)
+    path = tmp_path / "men.toml"
+    path.write_text(text[:i] + block + text[j:])
+    with pytest.raises(ScenarioError, match=_re.escape(needle)):
+        olympic.load_athletes(str(path))
+
+
+def test_results_times_and_boats_are_checked(tmp_path):
+    for bad in ("0.0001", "\u0666:\u0663\u0660.\u0667\u0664", "20:00.0"):
+        with pytest.raises(ScenarioError, match="2000 m time|expected a time"):
+            olympic.parse_time(bad, "results.toml", "event.M1x.world_best")
+    copy = tmp_path / "studies"
+    shutil.copytree(STUDIES, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    text = (copy / "results.toml").read_text()
+    i = text.index("[event.M1x]")
+    j = text.index("\n[", i + 1)
+    (copy / "results.toml").write_text(text[:i] + text[i:j].replace("boats/m1x.toml", "boats/m2x.toml") + text[j:])
+    with pytest.raises(ScenarioError, match="event.M1x.boat: m2x.toml is a 2x, not the boat of the M1x"):
+        olympic.load_results(str(copy / "results.toml"))
+
+
+def test_a_coefficient_file_nested_too_deep(folder, capsys):
+    (folder / "lw1x_race.hydro.json").write_text("[" * 100000)
+    code, out, err = run(capsys, "posture", str(folder / "lw1x_race.toml"))
+    one_line(code, err, "hydrodynamics.coefficients", "nested too deep")
