@@ -179,6 +179,9 @@ SCHEMA = {
 
 
 OPTIONAL_TABLES = {"cox"}
+# m, the least distance between two seats' oarlocks: a rower's slide and body
+# need it (the seats of real shells are about 1.2 to 1.5 m apart)
+MIN_SEAT_GAP = 0.6
 
 _SHOW = reprlib.Repr()
 _SHOW.maxlevel, _SHOW.maxstring, _SHOW.maxother, _SHOW.maxlist, _SHOW.maxdict = 2, 40, 40, 4, 3
@@ -399,6 +402,24 @@ def validate(data, path, check_coefficients=True):
                                 "needs its area and force coefficient)")
     if r["hand_offset"] >= r["inboard"]:
         raise ScenarioError(path, "rigging.hand_offset", "the hand must lie between handle end and oarlock")
+    half = h["length"] / 2.0
+    xs = []
+    for n in names:
+        x = seats[n]["oarlock_x"]
+        if not np.all(np.abs(np.asarray(x)) <= half):
+            raise ScenarioError(path, f"seat.{n}.oarlock_x", f"{shown(x)} m lies off the hull "
+                                                             f"({-half:g} .. {half:g} m from G)")
+        xs.append((float(np.min(x)), float(np.max(x)), n))
+    xs.sort()
+    for (lo_a, hi_a, a), (lo_b, hi_b, b) in zip(xs, xs[1:]):
+        if lo_b - hi_a < MIN_SEAT_GAP:
+            raise ScenarioError(path, f"seat.{b}.oarlock_x", f"{lo_b - hi_a:.3g} m from seat {a}'s oarlock: "
+                                                             f"two rowers need at least {MIN_SEAT_GAP:g} m")
+    fin = h["fin"]
+    if not np.all(np.asarray(fin["x"]) >= -half):
+        raise ScenarioError(path, "hull.fin.x", f"{shown(fin['x'])} m lies off the hull (at least {-half:g} m)")
+    if not np.all(np.asarray(fin["z"]) < 0.0):
+        raise ScenarioError(path, "hull.fin.z", f"the fin hangs below G (z < 0), got {shown(fin['z'])}")
     t = data["technique"]
     period = float(stroke.stroke_period(t["cadence"]))
     tau = float(stroke.drive_time(period, t["drive_time_intercept"], t["drive_time_slope"],

@@ -39,6 +39,7 @@ MAX_SAMPLES = 10_000_000
 MAX_ORDER = 20
 MAX_DESIGN_BYTES = 8 * 2**30
 ENGINE_MAX = {"steps_per_stroke": 2000, "transient_strokes": 1000, "chunk": 100_000}
+MIN_STEPS_PER_STROKE = 10
 
 POSITIVE = "expected a positive integer"
 NUMBER = "expected a number, got {value}"
@@ -87,8 +88,9 @@ def load_study(path):
     for key, field in FIELDS.items():
         check(st[key], field, key)
     need(st["samples"] <= MAX_SAMPLES, "samples", f"at most {MAX_SAMPLES:,} samples, got {shown(st['samples'])}")
-    need(isinstance(st["outputs"], list) and st["outputs"] and all(o in OUTPUTS for o in st["outputs"]),
-         "outputs", f"expected a list drawn from {', '.join(OUTPUTS)}")
+    need(isinstance(st["outputs"], list) and st["outputs"] and all(o in OUTPUTS for o in st["outputs"])
+         and len(set(st["outputs"])) == len(st["outputs"]),
+         "outputs", f"expected a list drawn from {', '.join(OUTPUTS)}, each once")
     need(isinstance(st["orders"], list) and st["orders"] and
          all(_is_int(p) and 1 <= p <= MAX_ORDER for p in st["orders"]),
          "orders", f"expected a list of total degrees from 1 to {MAX_ORDER}")
@@ -100,6 +102,10 @@ def load_study(path):
         check(v, ENGINE_FIELDS[k], f"engine.{k}")
         if k in ENGINE_MAX:
             need(v <= ENGINE_MAX[k], f"engine.{k}", f"at most {ENGINE_MAX[k]:,}, got {shown(v)}")
+        if k == "steps_per_stroke":
+            # RK4 steps of a stroke: below about 10 every sample capsizes (the steps
+            # straddle the drive's kinks); the default is 50
+            need(v >= MIN_STEPS_PER_STROKE, f"engine.{k}", f"at least {MIN_STEPS_PER_STROKE}, got {shown(v)}")
         engine[k] = v
     st["engine"] = engine
     base = os.path.dirname(os.path.abspath(path))
@@ -128,7 +134,8 @@ def load_study(path):
             need(k in INPUT_KEYS, f"{where}.{k}", "unknown key")
         for k in INPUT_KEYS:
             need(k in inp, f"{where}.{k}", "missing key")
-        need(isinstance(inp["name"], str) and inp["name"] not in names, f"{where}.name", "expected a unique name")
+        need(isinstance(inp["name"], str) and inp["name"].strip() and inp["name"].isprintable()
+             and inp["name"] not in names, f"{where}.name", "expected a unique, printable, non-empty name")
         names.add(inp["name"])
         for k, field in INPUT_FIELDS.items():
             check(inp[k], field, f"{where}.{k}")

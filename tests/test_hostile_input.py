@@ -565,3 +565,35 @@ def test_a_coefficient_file_nested_too_deep(folder, capsys):
     (folder / "lw1x_race.hydro.json").write_text("[" * 100000)
     code, out, err = run(capsys, "posture", str(folder / "lw1x_race.toml"))
     one_line(code, err, "hydrodynamics.coefficients", "nested too deep")
+
+
+@pytest.mark.parametrize("setting, needle", [
+    ("seat.2.oarlock_x=1.9", "seat.1.oarlock_x: 0.13 m from seat 2"),    # M4-: seats 1.4 m apart
+    ("seat.1.oarlock_x=-9.0", "seat.1.oarlock_x: -9.0 m lies off the hull"),
+    ("hull.fin.x=-40.0", "hull.fin.x: -40.0 m lies off the hull"),
+    ("hull.fin.z=3.0", "hull.fin.z: the fin hangs below G"),
+])
+def test_a_layout_no_shell_has(capsys, setting, needle):
+    m4 = os.path.join(STUDIES, "m4_race.toml")
+    code, out, err = run(capsys, "posture", m4, "--set", setting)
+    one_line(code, err, "m4_race.toml", needle.split(":")[0])
+
+
+@pytest.mark.parametrize("old, new, needle", [
+    ('outputs = ["mean_surge_velocity", "energy_ratio"]', 'outputs = ["energy_ratio", "energy_ratio"]',
+     "outputs: expected a list drawn from"),
+    ('orders = [1]', 'orders = [1]\n[engine]\nsteps_per_stroke = 2', "engine.steps_per_stroke: at least 10"),
+])
+def test_study_settings_that_cannot_work(folder, capsys, old, new, needle):
+    path = small_study(folder, [("a", "technique.cadence", 30.0, 1.0)])
+    text = open(path).read()
+    assert old in text
+    open(path, "w").write(text.replace(old, new))
+    code, out, err = run(capsys, "study", path, "--out", str(folder / "st"))
+    one_line(code, err, needle)
+
+
+def test_an_input_name_must_be_printable(folder, capsys):
+    path = small_study(folder, [("x\\ny", "technique.cadence", 30.0, 1.0)])
+    code, out, err = run(capsys, "study", path, "--out", str(folder / "st"))
+    one_line(code, err, "inputs[0].name", "printable")
