@@ -49,15 +49,7 @@ def test_sample_validation_with_one_coefficient_check(stale_file):
     keys = ["technique.cadence", "seat.1.fx_max"]
     x = np.array([[35.0, 1200.0], [300.0, 1200.0], [36.0, -5.0], [34.0, 1100.0]])
     valid, failures = study_evaluation.validate_samples(sc, keys, x)
-    expected = long_way(sc, keys, x)
-    # beyond the scenario's checks: a cadence outside the hull coefficient
-    # file's table fails that sample alone (the build would refuse the batch)
-    table = scenario.read_coefficients(sc["hydrodynamics"]["coefficients"], M4)["cadences"]
-    for s, f in enumerate(expected):
-        if f is None and not min(table) <= x[s, 0] <= max(table):
-            expected[s] = failures[s]
-            assert "outside the cadences tabulated" in failures[s]
-    assert failures == expected
+    assert failures == long_way_with_the_table(sc, keys, x, failures)
     assert list(valid) == [f is None for f in failures]
     assert failures[1].startswith("unphysical input: technique.cadence")
     if stale_file:
@@ -69,6 +61,19 @@ def test_sample_validation_with_one_coefficient_check(stale_file):
     keys = ["hull.length"]
     x = np.array([[sc["hull"]["length"]], [sc["hull"]["length"] * 1.05]])
     assert study_evaluation.validate_samples(sc, keys, x)[1] == long_way(sc, keys, x)
+
+
+def long_way_with_the_table(sc, keys, x, failures):
+    """long_way's refusals, and beyond the scenario's checks the one that
+    validate_samples adds: a cadence (keys[0]) outside the hull coefficient
+    file's table fails that sample alone (the build would refuse the batch)."""
+    expected = long_way(sc, keys, x)
+    table = scenario.read_coefficients(sc["hydrodynamics"]["coefficients"], M4)["cadences"]
+    for s, f in enumerate(expected):
+        if f is None and not min(table) <= x[s, 0] <= max(table):
+            assert "outside the cadences tabulated" in failures[s]
+            expected[s] = failures[s]
+    return expected
 
 
 def test_sample_validation_refuses_what_the_long_way_refuses():
@@ -93,15 +98,7 @@ def test_sample_validation_refuses_what_the_long_way_refuses():
         rows.append(row)
     x = np.array(rows)
     valid, failures = study_evaluation.validate_samples(sc, keys, x)
-    expected = long_way(sc, keys, x)
-    # beyond the scenario's checks: a cadence outside the hull coefficient
-    # file's table fails that sample alone (the build would refuse the batch)
-    table = scenario.read_coefficients(sc["hydrodynamics"]["coefficients"], M4)["cadences"]
-    for s, f in enumerate(expected):
-        if f is None and not min(table) <= x[s, 0] <= max(table):
-            expected[s] = failures[s]
-            assert "outside the cadences tabulated" in failures[s]
-    assert failures == expected
+    assert failures == long_way_with_the_table(sc, keys, x, failures)
     assert failures[0] is None and sum(f is None for f in failures) < 20
     assert {f.split(":")[1].strip() for f in failures if f} >= {"technique.cadence", "seat.3.mass",
                                                                    "rigging.inboard", "seat.1.fx_max"}
