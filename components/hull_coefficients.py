@@ -142,6 +142,15 @@ def check_arrays(data, path, boat_file):
         raise bad("frequencies", "must be positive and ascending")
     if not np.all(arrays["cadences"] > 0.0):
         raise bad("cadences", "must be positive")
+    for key in ("added_mass", "radiation_damping"):
+        # the radiation added mass and damping matrices are positive semi-definite
+        # (the energy the hull's motion gives the waves is not negative): no
+        # diagonal entry of either is below zero
+        diagonal = np.diagonal(arrays[key], axis1=1, axis2=2)
+        if np.any(diagonal < 0.0):
+            k, i = np.argwhere(diagonal < 0.0)[0]
+            raise bad(key, f"a diagonal entry below zero ({DOFS[i]} at frequency {k}: {diagonal[k, i]:.4g}); "
+                           "an added mass or damping matrix is positive semi-definite")
 
 
 def mismatches(data, sc):

@@ -347,6 +347,8 @@ def test_numbers_beyond_a_float_in_crew_athlete_and_results_files(tmp_path, caps
     (lambda d: d.update(frequencies=d["frequencies"][::-1]), "positive and ascending"),
     (lambda d: d["added_mass"][3][1].__setitem__(1, float("nan")), "added_mass: every value must be finite"),
     (lambda d: d["radiation_damping"][0].__setitem__(0, []), "radiation_damping: expected an array"),
+    (lambda d: d.update(added_mass=[[[-1e3 * v for v in row] for row in m] for m in d["added_mass"]]),
+     "added_mass: a diagonal entry below zero"),
 ])
 def test_a_malformed_coefficient_file_is_named_with_its_key(folder, capsys, change, needle):
     path = folder / "lw1x_race.hydro.json"
