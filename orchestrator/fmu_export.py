@@ -55,6 +55,7 @@ from rowsim.components.fmi.adapter import AXES
 
 from . import cosim, fmu_build
 from .boat import Boat
+from .output import replacing
 
 MODEL_IDENTIFIER = "container_fmu"      # the shipped runtime's library name
 PLATFORM = "linux64"                    # where the nested Python FMUs are built
@@ -187,18 +188,11 @@ def export_fmu(boat: Boat, out, fmu_dir=None, step=cosim.DEFAULT_STEP, parallel=
                                variableMappings=mappings)
         write_configuration(config, os.path.join(stage, "resources", "container.json"))
         _fix_connection_types(os.path.join(stage, "resources", "container.json"))
-        tmp_out = str(out) + ".tmp"
-        try:
-            with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-                for folder, _, files in os.walk(stage):
-                    for f in sorted(files):
-                        full = os.path.join(folder, f)
-                        z.write(full, os.path.relpath(full, stage))
-            os.replace(tmp_out, out)
-        except BaseException:
-            if os.path.isfile(tmp_out):
-                os.remove(tmp_out)    # nothing half-written is left beside the FMU
-            raise
+        with replacing(out) as tmp_out, zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+            for folder, _, files in os.walk(stage):
+                for f in sorted(files):
+                    full = os.path.join(folder, f)
+                    z.write(full, os.path.relpath(full, stage))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return out

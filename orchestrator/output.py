@@ -206,6 +206,21 @@ def writing(path):
         raise StorageError(path, f"cannot write ({exc.strerror or exc})") from None
 
 
+@contextlib.contextmanager
+def replacing(path):
+    """Write the file ``path`` whole or not at all: yields a temporary path
+    beside it (``path`` + ".tmp") for the caller to write, which then replaces
+    ``path``; on any failure (an error, Ctrl-C) the temporary file is removed."""
+    tmp = str(path) + ".tmp"
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)            # nothing half-written is left beside the file
+        raise
+
+
 def write_folder(out, fill):
     """Write the folder ``out`` whole: ``fill(folder)`` writes its files into a
     temporary folder beside it, which then replaces ``out`` (or its files join
@@ -215,21 +230,17 @@ def write_folder(out, fill):
     with writing(out):
         os.makedirs(parent, exist_ok=True)
         tmp = tempfile.mkdtemp(dir=parent, prefix=".rowsim-")
-    try:
-        fill(tmp)
-        if os.path.isdir(out):
-            for f in os.listdir(tmp):
-                os.replace(os.path.join(tmp, f), os.path.join(out, f))
-            os.rmdir(tmp)
-        else:
-            os.replace(tmp, out)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        from .errors import StorageError
-        raise StorageError(out, f"cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        try:
+            fill(tmp)
+            if os.path.isdir(out):
+                for f in os.listdir(tmp):
+                    os.replace(os.path.join(tmp, f), os.path.join(out, f))
+                os.rmdir(tmp)
+            else:
+                os.replace(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     return out
 
 

@@ -32,6 +32,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 
 from .errors import InputError  # noqa: F401 (raised here, and importable from here)
+from .output import replacing
 
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
@@ -227,21 +228,14 @@ def write(path, system: System, files: dict, variants=None):
     for name in variants:
         if not name or name + ".ssd" == SSD or "/" in name:
             raise ValueError(f"bad variant name {name!r}")
-    tmp = path + ".tmp"
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr(SSD, to_xml(system))
-            for name, v in variants.items():
-                z.writestr(f"{name}.ssd", to_xml(v))
-            for arc, data in _set_files([system, *variants.values()]).items():
-                z.writestr(arc, data)
-            for arc, local in files.items():
-                z.write(local, arc)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.isfile(tmp):
-            os.remove(tmp)            # nothing half-written is left beside the archive
-        raise
+    with replacing(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr(SSD, to_xml(system))
+        for name, v in variants.items():
+            z.writestr(f"{name}.ssd", to_xml(v))
+        for arc, data in _set_files([system, *variants.values()]).items():
+            z.writestr(arc, data)
+        for arc, local in files.items():
+            z.write(local, arc)
 
 
 def _number(text, typ, file, element):

@@ -13,7 +13,6 @@ of order, sensitivities, Sobol indices, equivalences) and study_report
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
@@ -133,16 +132,9 @@ def check_choices(executor, backend):
 
 
 def _write_json(path, data):
-    """Write JSON whole or not at all (through a temporary file, removed on failure)."""
-    tmp = path + ".tmp"
-    try:
-        with open(tmp, "w") as fh:
-            fh.write(output.dumps(data))
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
+    """Write JSON whole or not at all (output.replacing)."""
+    with output.replacing(path) as tmp, open(tmp, "w") as fh:
+        fh.write(output.dumps(data))
 
 
 def run_study(study_path, out=None, workers=None, progress=True, executor="pool", scheduler=None,
