@@ -59,10 +59,22 @@ def hull_coefficients(sc, period):
     data = scenario.read_coefficients(file, file)
     boat_file = hull_coefficients_file.boat_file_of(data, file)
     coefficients = hull_coefficients_file.arrays(scenario.check_coefficients(data, sc, file, boat_file))
-    w = 2.0 * np.pi / np.asarray(period, dtype=float)
-    if not (coefficients[0][0] <= w.min() and w.max() <= coefficients[0][-1]):
+    if np.any(outside_table(data, period)):
         raise ScenarioError(boat_file, "technique.cadence",
-                            f"cadence {np.min(t['cadence']):g}..{np.max(t['cadence']):g} /min outside "
-                            f"the cadences tabulated in {os.path.basename(file)} "
-                            f"({min(data['cadences']):g}..{max(data['cadences']):g} /min)")
+                            table_refusal(data, file, f"{np.min(t['cadence']):g}..{np.max(t['cadence']):g}"))
     return coefficients
+
+
+def outside_table(data, period):
+    """True where a stroke of ``period`` (s; a float or a study's array) has its
+    frequency 2 pi / T outside the frequencies the coefficient file ``data``
+    tabulates (the radiation coefficients are interpolated, never extrapolated)."""
+    f = data["frequencies"]
+    w = 2.0 * np.pi / np.asarray(period, dtype=float)
+    return (w < f[0]) | (w > f[-1])
+
+
+def table_refusal(data, file, cadence):
+    """What is said of a cadence (its text, /min) outside the table of ``file``."""
+    return (f"cadence {cadence} /min outside the cadences tabulated in {os.path.basename(file)} "
+            f"({min(data['cadences']):g}..{max(data['cadences']):g} /min)")

@@ -14,8 +14,9 @@ import hashlib
 import os
 
 from rowsim.components import hull_coefficients
+from rowsim.components.stroke import stroke_period
 
-from . import drive_time, scenario as scenario_mod
+from . import boat, drive_time, scenario as scenario_mod
 from .scenario import Field, ScenarioError, _check_value, shown
 
 OUTPUTS = ("mean_surge_velocity", "energy_ratio")
@@ -160,10 +161,9 @@ def load_study(path):
         except ScenarioError as exc:
             raise ScenarioError(path, f"{where}.key", exc.message if exc.key == inp["key"] else str(exc)) from None
         if coefficients and inp["key"] == "technique.cadence":
-            table = scenario_mod.read_coefficients(coefficients, coefficients)["cadences"]
-            need(min(table) <= inp["mean"] <= max(table), f"{where}.mean",
-                 f"cadence {shown(inp['mean'])} /min outside the cadences tabulated in "
-                 f"{os.path.basename(coefficients)} ({min(table):g}..{max(table):g} /min)")
+            table = scenario_mod.read_coefficients(coefficients, coefficients)
+            need(not boat.outside_table(table, stroke_period(inp["mean"])), f"{where}.mean",
+                 boat.table_refusal(table, coefficients, shown(inp["mean"])))
     point = st.get("point", {})
     need(isinstance(point, dict), "point", "expected a table of input name = value")
     by_name = {inp["name"]: inp["key"] for inp in st["inputs"]}

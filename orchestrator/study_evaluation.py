@@ -15,7 +15,9 @@ import os
 
 import numpy as np
 
-from . import scenario as scenario_mod
+from rowsim.components.stroke import stroke_period
+
+from . import boat, scenario as scenario_mod
 from .errors import NUMERICAL_ERRORS, numerical_failure
 from .scenario import ScenarioError
 
@@ -246,13 +248,11 @@ def _check_cadence_table(scenario, keys, x, valid, failures):
     file = scenario["hydrodynamics"].get("coefficients")
     if not file or "technique.cadence" not in keys:
         return
-    freqs = np.asarray(scenario_mod.read_coefficients(file, file)["frequencies"], dtype=float)
-    w = 2.0 * np.pi * x[:, keys.index("technique.cadence")] / 60.0
-    for s in np.flatnonzero(valid & ((w < freqs[0]) | (w > freqs[-1]))):
+    data = scenario_mod.read_coefficients(file, file)
+    cadence = x[:, keys.index("technique.cadence")]
+    for s in np.flatnonzero(valid & boat.outside_table(data, stroke_period(cadence))):
         valid[s] = False
-        failures[s] = (f"unphysical input: technique.cadence: {x[s, keys.index('technique.cadence')]:g} /min "
-                       f"outside the cadences tabulated in {os.path.basename(file)} "
-                       f"({60.0 * freqs[0] / (2.0 * np.pi):g}..{60.0 * freqs[-1] / (2.0 * np.pi):g} /min)")
+        failures[s] = f"unphysical input: technique.cadence: {boat.table_refusal(data, file, f'{cadence[s]:g}')}"
 
 
 # the tables whose values the hull coefficient file's check reads
