@@ -26,6 +26,19 @@ BATCHABLE = ("technique.cadence", "technique.fx_max", "technique.fz_max", "techn
              "technique.fz_min", "crew.mass")
 
 
+def unphysical(key, message):
+    """A sample's failure: a value the scenario or a unit refuses."""
+    return f"unphysical input: {key}: {message}"
+
+
+def run_failure(exc):
+    """A group's failure from what its run raised: a value the units refuse
+    (ScenarioError) or values no boat has (errors.NUMERICAL_ERRORS)."""
+    if isinstance(exc, ScenarioError):
+        return unphysical(exc.key, exc.message)
+    return str(numerical_failure(exc))
+
+
 def _batchable(keys):
     return all(k in BATCHABLE or (k.startswith("seat.") and k.rsplit(".", 1)[1] in ("mass", "fx_max"))
                for k in keys)
@@ -58,13 +71,9 @@ def evaluate_chunk(scenario, keys, x, engine):
             r = BatchEngine(sc_g, values, steps_per_stroke=engine["steps_per_stroke"],
                             transient_strokes=engine["transient_strokes"], centre=engine.get("centre"),
                             spread=engine.get("spread")).run()
-        except ScenarioError as exc:          # a value the units refuse for these samples
+        except (ScenarioError, *NUMERICAL_ERRORS) as exc:      # these samples failed
             for gi in g:
-                failures[gi] = f"unphysical input: {exc.key}: {exc.message}"
-            continue
-        except NUMERICAL_ERRORS as exc:       # values no boat has: these samples failed
-            for gi in g:
-                failures[gi] = str(numerical_failure(exc))
+                failures[gi] = run_failure(exc)
             continue
         v[g], eta[g] = r.mean_surge_velocity, r.energy_ratio
         for gi, f, fb in zip(g, r.failure, r.fallback):
@@ -96,13 +105,9 @@ def _evaluate_water(scenario, keys, x, engine, groups, v, eta, failures, fallbac
             r = drive_time.batch_run(sc_g, values, engine["steps_per_stroke"],
                                      transient_strokes=engine["transient_strokes"],
                                      centre=engine.get("centre"), spread=engine.get("spread"))
-        except ScenarioError as exc:
+        except (ScenarioError, *NUMERICAL_ERRORS) as exc:      # these samples failed
             for gi in g:
-                failures[gi] = f"unphysical input: {exc.key}: {exc.message}"
-            continue
-        except NUMERICAL_ERRORS as exc:
-            for gi in g:
-                failures[gi] = str(numerical_failure(exc))
+                failures[gi] = run_failure(exc)
             continue
         v[g], eta[g] = r["mean_surge_velocity"], r["energy_ratio"]
         for gi, f in zip(g, r["failure"]):
@@ -236,7 +241,7 @@ def validate_samples(scenario, keys, x):
                         outcome = exc
                     raise
         except ScenarioError as exc:
-            failures[s] = f"unphysical input: {exc.key}: {exc.message}"
+            failures[s] = unphysical(exc.key, exc.message)
             valid[s] = False
     _check_cadence_table(scenario, keys, x, valid, failures)
     return valid, failures
@@ -252,7 +257,7 @@ def _check_cadence_table(scenario, keys, x, valid, failures):
     cadence = x[:, keys.index("technique.cadence")]
     for s in np.flatnonzero(valid & boat.outside_table(data, stroke_period(cadence))):
         valid[s] = False
-        failures[s] = f"unphysical input: technique.cadence: {boat.table_refusal(data, file, f'{cadence[s]:g}')}"
+        failures[s] = unphysical("technique.cadence", boat.table_refusal(data, file, f"{cadence[s]:g}"))
 
 
 # the tables whose values the hull coefficient file's check reads
