@@ -81,26 +81,25 @@ def read(path, boat_file):
     """The parsed data file at ``path``, its coefficient arrays checked
     (``check_arrays``); a missing, unreadable, foreign or malformed one raises
     ValueError (the message tells how to regenerate it from ``boat_file``)."""
+    if os.path.exists(path) and not os.path.isfile(path):
+        raise ValueError(f"{path} is not a file; " + regenerate_hint(boat_file))
     try:
-        if os.path.exists(path) and not os.path.isfile(path):
-            raise ValueError(f"{path} is not a file; " + regenerate_hint(boat_file))
         with open(path, "rb") as fh:
             raw = fh.read(MAX_BYTES + 1)
-        if len(raw) > MAX_BYTES:
-            raise ValueError(f"{path} is larger than {MAX_BYTES // 1_000_000} MB, so not a coefficient "
-                             "file; " + regenerate_hint(boat_file))
+    except FileNotFoundError:
+        raise ValueError(f"no coefficient file {path}; " + regenerate_hint(boat_file)) from None
+    except (OSError, ValueError) as exc:          # ValueError: a NUL byte in the name
+        raise ValueError(f"cannot read coefficient file {path} ({exc}); "
+                         + regenerate_hint(boat_file)) from None
+    if len(raw) > MAX_BYTES:
+        raise ValueError(f"{path} is larger than {MAX_BYTES // 1_000_000} MB, so not a coefficient "
+                         "file; " + regenerate_hint(boat_file))
+    try:
         data = json.loads(raw.decode("utf-8"))
     except RecursionError:
         raise ValueError(f"cannot read coefficient file {path} (nested too deep to be one); "
                          + regenerate_hint(boat_file)) from None
-    except FileNotFoundError:
-        raise ValueError(f"no coefficient file {path}; " + regenerate_hint(boat_file)) from None
-    except ValueError as exc:
-        if str(exc).startswith(path):
-            raise
-        raise ValueError(f"cannot read coefficient file {path} ({exc}); "
-                         + regenerate_hint(boat_file)) from None
-    except OSError as exc:
+    except ValueError as exc:                     # not UTF-8, not JSON
         raise ValueError(f"cannot read coefficient file {path} ({exc}); "
                          + regenerate_hint(boat_file)) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
