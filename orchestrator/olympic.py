@@ -60,8 +60,8 @@ event's speed over the M1x's, predicted and world-best.
 from __future__ import annotations
 
 import math
-import re
 import os
+import re
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -256,9 +256,13 @@ def load_results(path=None):
         raise ScenarioError(path, "event", "no event is marked fit = true")
     for name, e in events.items():       # each event's boat is of its type (a 2x is no M1x)
         try:
-            kind = boat_type(_scenario.load(e["boat"]))
+            raw = _scenario.read_toml(e["boat"])    # event_scenario validates it, naming its keys
         except ScenarioError as exc:
             raise ScenarioError(path, f"event.{name}.boat", str(exc)) from None
+        try:
+            kind = boat_type(raw)
+        except (KeyError, TypeError, AttributeError):
+            continue                          # a malformed boat file: its own validation says how
         if not name.endswith(kind):
             raise ScenarioError(path, f"event.{name}.boat", f"{os.path.basename(e['boat'])} is a {kind}, "
                                                             f"not the boat of the {name}")
