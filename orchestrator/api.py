@@ -523,8 +523,10 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
     ("water" on the reference engine only). The metrics carry the order and, for
     rowers whose curve came from an EmPower export, "measured": {name:
     {"strokes", "interval", "stroke_rate" /min, "boat_speed" m/s,
-    "speed_source"}}, what the export says of the strokes the curve is the
-    median of, to set beside the prediction.
+    "speed_source", "work" J; with a work also "work_fullness",
+    "profile_fullness" and, for fullness "work", "fullness_exponent"}}, what
+    the export says of the strokes the curve is the median of, to set beside
+    the prediction (crew.match_measured_work).
     """
     from . import crew as crew_mod, lineups as lineup_mod
     if engine not in CREW_ENGINES:

@@ -80,7 +80,6 @@ KGF = 9.80665          # N per kgf (the standard gravity, CGPM 1901)
 MAX_ROWERS = 64        # a crew file with more rowers than any boat has seats is refused early
 
 
-
 @dataclass(eq=False)
 class ForceCurve:
     """A measured drive curve: its arc (deg), peak force (N) and normalised shape."""
@@ -421,8 +420,8 @@ def match_measured_work(crew, scenario):
     ``fullness = "work"`` rows empower.work_curve instead, whose hump does the
     measured work ("fullness_exponent" q); the default keeps the cubic. Why
     not by default: how NK turns gate force into work (its levers) is not
-    stated in what was read, and the two readings differ by a third
-    (docs/model-choices.md, "EmPower exports")."""
+    stated in what was read, and on the public LiNK 2.x export the two
+    fullnesses are 0.82 and 0.56 (docs/model-choices.md, "EmPower exports")."""
     r_h = float(_build.hand_radius(scenario))
     L = float(scenario["rigging"]["oar_length"])
     lever = r_h * (L - r_h) / L

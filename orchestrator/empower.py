@@ -20,7 +20,7 @@ LiNK Logbook writes a session as a CSV file of sections (session, device and
 oarlock information, summaries, then the per-stroke table, "Per-Stroke
 Data:" in LiNK 2.x and "Session Detail Data:" in LiNK 1.x), each table a
 header row of names and a row of units in parentheses, ``---`` where a
-stroke has no value. ``read_empower`` finds the per-stroke table by its
+stroke has no value. ``stroke_profile`` finds the per-stroke table by its
 header, keeps the strokes with all five values whose peak force exceeds the
 threshold (of one ``Interval`` of the session if asked: pick the piece at
 race pace), and takes the median of each value over them: the typical
@@ -225,6 +225,7 @@ def stroke_profile(lines, path, rig, interval=None):
     if med["peak"] * scale > MAX_GATE_FORCE:
         raise ScenarioError(path, f"line {line0}", f"a median peak force of {med['peak'] * scale:.6g} N; "
                                                    f"one oarlock's force is at most {MAX_GATE_FORCE:g} N")
+
     def median_of(role):
         xs = [s[role] for s in kept if s.get(role) is not None]
         return float(np.median(xs)) if xs else None
@@ -267,11 +268,23 @@ def profile_curve(profile, rig, path):
                                             "the drive's force, which a LiNK 1.x export seen writes as a "
                                             "positive angle whatever the catch: check the export's "
                                             "angle convention"))
-    theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)   # the points themselves too
-    f = PchipInterpolator(angle, force)(theta)
+    theta = _angles(angle)
+    return _curve(theta, PchipInterpolator(angle, force)(theta), profile.peak)
+
+
+def _angles(angle):
+    """The angles (deg) a curve through the five points is sampled at: SAMPLES
+    from catch to finish, and the points themselves."""
+    return np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)
+
+
+def _curve(theta, f, peak):
+    """(catch, finish, peak, arc fractions u, shape g(u)) of forces ``f`` (N)
+    at the angles ``theta`` (deg), zero at both ends."""
+    f = np.array(f, dtype=float)
     f[0] = f[-1] = 0.0
     u = (theta - theta[0]) / (theta[-1] - theta[0])
-    return float(angle[0]), float(angle[-1]), float(profile.peak), u, f / profile.peak
+    return float(theta[0]), float(theta[-1]), float(peak), u, f / peak
 
 
 def work_curve(profile, rig, path, lever):
@@ -309,7 +322,7 @@ def work_curve(profile, rig, path, lever):
         raise ScenarioError(path, where, f"a median work of {profile.work:.6g} J a stroke is less than a straight "
                                          f"profile through the five points does on this boat's lever "
                                          f"({lever:.3f} m)")
-    theta = np.union1d(np.linspace(angle[0], angle[-1], SAMPLES), angle)
+    theta = _angles(angle)
     f = np.interp(theta, angle[[0, 1]], force[[0, 1]], right=np.nan)
     rise = (theta >= angle[1]) & (theta <= angle[2])
     fall = (theta > angle[2]) & (theta <= angle[3])
@@ -317,6 +330,4 @@ def work_curve(profile, rig, path, lever):
     f[rise] = F - (F - T) * (1.0 - (theta[rise] - angle[1]) / (angle[2] - angle[1])) ** q
     f[fall] = F - (F - T) * ((theta[fall] - angle[2]) / (angle[3] - angle[2])) ** q
     f[tail] = T * (angle[4] - theta[tail]) / (angle[4] - angle[3])
-    f[0] = f[-1] = 0.0
-    u = (theta - theta[0]) / (theta[-1] - theta[0])
-    return (float(angle[0]), float(angle[-1]), float(F), u, f / F), float(q)
+    return _curve(theta, f, F), float(q)
