@@ -255,7 +255,8 @@ def _check_cadence_table(scenario, keys, x, valid, failures):
         return
     data = scenario_mod.read_coefficients(file, file)
     cadence = x[:, keys.index("technique.cadence")]
-    for s in np.flatnonzero(valid & boat.outside_table(data, stroke_period(cadence))):
+    ok = np.flatnonzero(valid)                # a valid sample's cadence is positive (the schema)
+    for s in ok[boat.outside_table(data, stroke_period(cadence[ok]))]:
         valid[s] = False
         failures[s] = unphysical("technique.cadence", boat.table_refusal(data, file, f"{cadence[s]:g}"))
 
