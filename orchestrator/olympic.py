@@ -330,6 +330,31 @@ def boat_type(sc):
     return f"{n}{'+' if sc.get('cox') else '-'}"
 
 
+# the scenario's keys that event_scenario takes from the athlete class file,
+# and the class file's own key for each ("{kind}": the event's boat type)
+ATHLETE_KEY_OF = {
+    "crew.mass": "athlete.mass", "crew.stature": "athlete.stature", "crew.sex": "athlete.sex",
+    "cox.mass": "athlete.cox_mass", "technique.fx_max": "athlete.fx_max",
+    "technique.fx_min": "athlete.fx_min", "technique.fz_max": "athlete.fz_max",
+    "technique.fz_min": "athlete.fz_min", "technique.peak_fraction": "athlete.peak_fraction",
+    "technique.cadence": "event.{kind}.cadence", "technique.drive_time_intercept": "event.{kind}.drive_time",
+    "technique.catch_angle": "event.{kind}.catch_angle",
+}
+
+
+def _athletes_error(exc, athletes_file, kind, event):
+    """The boat file's refusal of a value the athlete class file gave, told
+    against that file and its own key; any other refusal (the boat file's own
+    values, a ``--set``, the solvers' force and drive time) unchanged."""
+    own = ATHLETE_KEY_OF.get(exc.key)
+    overridden = {key for key, _ in event.get("overrides", ())}
+    solved = {"technique.fx_max": event.get("fx_max"),
+              "technique.drive_time_intercept": event.get("drive_time")}
+    if own is None or exc.key in overridden or solved.get(exc.key) is not None:
+        return exc
+    return ScenarioError(athletes_file, own.format(kind=kind), exc.message)
+
+
 def event_scenario(name, event, drag_scale=None):
     """(validated scenario dict, boat file path) of one event: its boat file with
     its athlete class laid over the crew and the force curve, the class's race
@@ -378,7 +403,10 @@ def event_scenario(name, event, drag_scale=None):
     for seat in data["seat"].values():          # the class's values for every seat
         seat.pop("mass", None)
         seat.pop("fx_max", None)
-    _scenario.validate(data, boat_file)
+    try:
+        _scenario.validate(data, boat_file)
+    except ScenarioError as exc:
+        raise _athletes_error(exc, athletes_file, kind, event) from None
     # the legs of these athletes in this rigging: vertical shins at the catch and
     # straight legs at the finish, as the boat file's design crew
     # (stroke_kinematics.solve_posture; the rigging's heights do not scale)

@@ -42,6 +42,10 @@ PEAK_FORCE = dict(low=0.0, high=20000.0, allow_equal_high=True)
 # N, one oarlock's peak force at most (crew files give one oarlock's: a
 # sculler's seat rows at twice it, orchestrator/crew.py)
 MAX_GATE_FORCE = PEAK_FORCE["high"] / 2.0
+# N, the vertical oarlock force's peak and recovery values either way (measured
+# peaks are about 100 N): a ceiling as the horizontal force's
+VERTICAL_FORCE = dict(low=-PEAK_FORCE["high"], high=PEAK_FORCE["high"], allow_equal_low=True,
+                      allow_equal_high=True)
 FRACTION = dict(low=0.0, high=1.0)
 
 SCHEMA = {
@@ -145,7 +149,7 @@ SCHEMA = {
     "technique": {
         "cadence": F("float", high=120.0, allow_equal_high=True, **POS),
         "fx_max": F("float", **PEAK_FORCE), "fx_min": F("float", high=0.0, allow_equal_high=True),
-        "fz_max": F("float"), "fz_min": F("float"),
+        "fz_max": F("float", **VERTICAL_FORCE), "fz_min": F("float", **VERTICAL_FORCE),
         "peak_fraction": F("float", low=0.35, high=0.65),
         # the prescribed horizontal force along the boat's x axis (the paper's
         # reading, the default) or normal to the oar shaft (components/oars.py)

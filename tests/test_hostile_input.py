@@ -531,6 +531,30 @@ def test_athlete_values_beyond_any_class(tmp_path, key, value, needle):
         olympic.load_athletes(str(path))
 
 
+@pytest.mark.parametrize("key, value, needle", [
+    ("peak_fraction", "1.5", "athlete.peak_fraction: must be < 0.65"),
+    ("fx_min", "5000.0", "athlete.fx_min: must be <= 0"),
+    ("fz_max", "1e9", "athlete.fz_max: must be <= 20000"),
+])
+def test_a_class_value_the_boat_refuses_names_the_athlete_file(tmp_path, key, value, needle):
+    """A value laid from the athlete class over the boat file and refused by
+    the boat file's checks is told against the athlete file and its own key;
+    the same value given by ``--set`` stays the boat file's."""
+    text = open(os.path.join(STUDIES, "athletes", "elite_men.toml")).read()
+    lines = [f"{key} = {value}" if line.startswith(f"{key} = ") else line for line in text.splitlines()]
+    path = tmp_path / "men.toml"
+    path.write_text("\n".join(lines) + "\n")
+    boat = os.path.join(STUDIES, "boats", "m1x.toml")
+    with pytest.raises(ScenarioError, match=needle) as info:
+        olympic.event_scenario("M1x", {"boat": boat, "athletes": str(path)})
+    assert info.value.file == str(path)
+    men = os.path.join(STUDIES, "athletes", "elite_men.toml")
+    with pytest.raises(ScenarioError, match=f"technique.{key}") as info:
+        olympic.event_scenario("M1x", {"boat": boat, "athletes": men,
+                                       "overrides": [(f"technique.{key}", value)]})
+    assert info.value.file == boat
+
+
 @pytest.mark.parametrize("old, new, needle", [
     ('cadence = 34.0', 'cadence = 5.0', "cadence: a race rate from 10 to 70"),
     ('drive_time = 0.97', 'drive_time = 1.7', "drive_time: must be at least 0.2 s and at most 0.8"),
