@@ -78,9 +78,9 @@ def _run(st, store, workers, progress, executor, scheduler, evaluate, extra, cap
     done = store.done()
     todo = [i for i in range(n) if i not in done]
     finished = n - len(todo)
-    if progress:
-        progress(finished, n)
     if not todo:
+        if progress:
+            progress(finished, n)
         return
 
     def finish(c, result):
@@ -96,7 +96,10 @@ def _run(st, store, workers, progress, executor, scheduler, evaluate, extra, cap
             progress(finished, n)
 
     study_executors.run_chunks(evaluate, todo, cap, lambda c: (st["scenario_data"], keys, x[c], *extra),
-                               finish, executor, workers, scheduler, meanwhile=_prepare_report)
+                               finish, executor, workers, scheduler, meanwhile=_prepare_report,
+                               # the bar's first line once the executor is there (not
+                               # before a Dask scheduler that cannot be reached)
+                               ready=(lambda: progress(finished, n)) if progress else None)
 
 
 def _prepare_report():

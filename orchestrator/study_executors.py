@@ -28,13 +28,16 @@ def chunks(todo, cap, workers):
 
 
 def run_chunks(fn, todo, cap, args, finish, executor="pool", workers=None, scheduler=None,
-               meanwhile=None):
+               meanwhile=None, ready=None):
     """Call ``finish(chunk, fn(*args(chunk)))`` for every chunk of the sample ids ``todo``.
 
     executor "pool": a local process pool of ``workers`` processes (default one
     per core). executor "dask": the Dask scheduler at ``scheduler`` or, without
     one, a LocalCluster of ``workers`` processes; chunks are sized by the
     cluster's worker threads. ``meanwhile``: see run_pool (pool only).
+    ``ready()``, if given, is called once the executor can take the chunks
+    (for Dask, once connected: a cluster that cannot be reached raises
+    ClusterError before it), before the first chunk is handed out.
     """
     if executor not in EXECUTORS:
         from .errors import UsageError
@@ -42,8 +45,12 @@ def run_chunks(fn, todo, cap, args, finish, executor="pool", workers=None, sched
     if executor == "dask":
         from .dask_executor import DaskRunner
         with DaskRunner(scheduler, workers) as runner:
+            if ready:
+                ready()
             runner.run(fn, [(c, args(c)) for c in chunks(todo, cap, runner.nthreads)], finish)
         return
+    if ready:
+        ready()
     workers = workers or os.cpu_count() or 1
     run_pool(fn, [(c, args(c)) for c in chunks(todo, cap, workers)], finish, workers, meanwhile)
 

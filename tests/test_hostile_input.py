@@ -431,6 +431,7 @@ def test_an_unreachable_scheduler_leaves_no_study_folder(tmp_path, capsys):
     code, stdout, err = run(capsys, "study", str(study), "--executor", "dask", "--scheduler",
                             "tcp://127.0.0.1:1", "--out", str(out))
     one_line(code, err, "cannot reach the Dask scheduler")
+    assert err.count("\n") == 1 and "samples" not in err, err      # no progress line before it
     assert not out.exists()
 
 
