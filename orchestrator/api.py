@@ -520,7 +520,9 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
     "batch" (the batched engine exactly as ``lineup`` runs that order, so the
     two agree to rounding; metrics V_X, eta, mean_course_speed, race_time_2000m
     and steering_moment only, no time series); drive: as for ``simulate``
-    ("water" on the reference engine only). The metrics carry the order and, for
+    ("water" on the reference engine only). The metrics carry the order, the
+    rate rowed, "cadence" (strokes/min), and "cadence_source" ("crew file",
+    "measured": the EmPower exports' rate, or "boat file") and, for
     rowers whose curve came from an EmPower export, "measured": {name:
     {"strokes", "interval", "stroke_rate" /min, "boat_speed" m/s,
     "speed_source", "work" J; with a work also "work_fullness",
@@ -539,10 +541,15 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
         drive_time.check_blade(sc)
     measured = {r.name: r.curve.measured for r in crew.rowers
                 if r.curve is not None and r.curve.measured is not None}
+    # the rate rowed (strokes/min) and whose it is: the crew file's, its
+    # EmPower exports' ("measured") or the boat file's
+    rate = {"cadence": float(crew.cadence if crew.cadence is not None else sc["technique"]["cadence"]),
+            "cadence_source": crew.cadence_source or "boat file"}
     if engine == "reference":
         r = simulate(Scenario(crew_mod.crew_scenario(sc, crew, idx), sc.path), progress=progress,
                      drive=drive)
         r.metrics["order"] = names
+        r.metrics.update(rate)
         if measured:
             r.metrics["measured"] = measured
         return r
@@ -553,7 +560,7 @@ def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
         raise SimulationDiverged(None, m["failure"][0])
     from rowsim.components.environment import current_speed
     from . import metrics as metrics_mod
-    metrics = {"boat": sc["boat"]["name"], "order": names,
+    metrics = {"boat": sc["boat"]["name"], "order": names, **rate,
                **{k: float(m[k][0]) for k in ("mean_surge_velocity", "energy_ratio",
                                               "race_time_2000m", "steering_moment")},
                "mean_course_speed": metrics_mod.course_speed(float(m["mean_surge_velocity"][0]),

@@ -324,6 +324,10 @@ def _race_progress(enabled):
     return report
 
 
+CADENCE_SOURCE = {"crew file": "the crew file's rate", "measured": "the EmPower exports' median rate",
+                  "boat file": "the boat file's rate"}
+
+
 def cmd_simulate(args):
     from . import api
     if args.engine == "reference" and (args.ssp or args.step is not None):
@@ -372,7 +376,8 @@ def cmd_simulate_crew(args, api):
     if tty and args.engine == "reference":
         sys.stderr.write("\n")
     # the batched engine keeps no time series: its output is the JSON result
-    heading = [f"order (bow to stroke): {', '.join(result.metrics['order'])}"]
+    heading = [f"order (bow to stroke): {', '.join(result.metrics['order'])}; "
+               f"{result.metrics['cadence']:.2f} /min ({CADENCE_SOURCE[result.metrics['cadence_source']]})"]
     for name, m in result.metrics.get("measured", {}).items():
         said = [f"{m['strokes']} strokes" + (f" of interval {m['interval']}" if m["interval"] else "")]
         if m["stroke_rate"] is not None:

@@ -4,7 +4,8 @@ A crew file (TOML, README "Crews and line-ups") names its rowers, bow to
 stroke in the order the file lists them:
 
     name = "Example four"            # optional
-    cadence = 36.0                   # optional, strokes/min: the crew's rate (else the boat file's)
+    cadence = 36.0                   # optional, strokes/min: the crew's rate (else the boat file's),
+                                     # or "measured": the EmPower exports' median rate (``measured_cadence``)
 
     [[rower]]
     name = "Ada"
@@ -119,6 +120,9 @@ class Crew:
     name: str
     rowers: list
     cadence: float | None = None      # strokes/min
+    # where the cadence comes from: "crew file", "measured" (the EmPower
+    # exports' rate, measured_cadence) or None (the boat file's)
+    cadence_source: str | None = None
 
     @property
     def names(self):
@@ -340,7 +344,7 @@ def load_crew(path, rig="sweep"):
     if not isinstance(name, str):
         raise ScenarioError(path, "name", f"expected a string, got {shown(name)}")
     cadence = data.get("cadence")
-    if cadence is not None:
+    if cadence is not None and cadence != MEASURED:
         cadence = _positive(cadence, path, "cadence", "strokes/min")
         if cadence > 120.0:
             raise ScenarioError(path, "cadence", f"must be at most 120 strokes/min, got {cadence:g}")
@@ -406,7 +410,37 @@ def load_crew(path, rig="sweep"):
                                                              "EmPower export (force_curve)")
             peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N", MAX_GATE_FORCE)
         rowers.append(Rower(nm, mass, stature, side, peak, curve, fullness))
-    return Crew(path, name, rowers, cadence)
+    source = None if cadence is None else MEASURED if cadence == MEASURED else "crew file"
+    if cadence == MEASURED:
+        cadence = measured_cadence(rowers, path)
+    return Crew(path, name, rowers, cadence, source)
+
+
+MEASURED = "measured"      # a crew file's cadence taken from its EmPower exports
+# strokes/min: how far apart the exports' median rates may be and still be
+# one piece (the same strokes logged at each oarlock agree to a few tenths)
+RATE_SPREAD = 1.0
+
+
+def measured_cadence(rowers, path):
+    """The crew's cadence (strokes/min) for ``cadence = "measured"``: the mean
+    of the median stroke rates of the rowers' EmPower exports (the strokes the
+    curve was taken from, empower.StrokeProfile), so that the prediction rows
+    at the rate of the piece whose speed the export measured. ScenarioError
+    naming ``cadence`` if no export gives a rate, or if the exports' rates
+    differ by more than RATE_SPREAD (then they are not one piece)."""
+    rates = {r.name: r.curve.measured["stroke_rate"] for r in rowers
+             if r.curve is not None and r.curve.measured is not None
+             and r.curve.measured.get("stroke_rate") is not None}
+    if not rates:
+        raise ScenarioError(path, "cadence", "\"measured\" takes the rate from the rowers' EmPower exports, "
+                                             "and none gives a stroke rate; give the cadence in strokes/min")
+    lo, hi = min(rates, key=rates.get), max(rates, key=rates.get)
+    if rates[hi] - rates[lo] > RATE_SPREAD:
+        raise ScenarioError(path, "cadence", f'"measured": the exports are not one piece ({lo} '
+                                             f"{rates[lo]:.1f} /min, {hi} {rates[hi]:.1f} /min); "
+                                             "give the cadence in strokes/min")
+    return float(np.mean(list(rates.values())))
 
 
 def match_measured_work(crew, scenario):

@@ -5,6 +5,7 @@ the threshold follows the rig, the same curve in the generic layout rows the
 same boat speed, and bad exports exit 2 naming the file and the line."""
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -211,3 +212,40 @@ def test_a_bad_fullness_exits_2(tmp_path, capsys, rower, work, needle):
         + (rower if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
     code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
     assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
+
+
+def test_the_crew_rows_at_the_exports_rate_when_asked(tmp_path, capsys):
+    """cadence = "measured": the crew rows at the mean of its exports' median
+    rates, which the JSON's technique cadence shows; refused naming the key
+    where no export gives a rate or the exports are not one piece."""
+    def export_at(rate):
+        rows = "".join(f"1,{rate + d},{k},500,-55,4,33,10,600,900,{1000 + 10 * k},-12\n"
+                       for k, d in enumerate((-0.2, 0.0, 0.1, 0.0, 0.3), start=1))
+        return export([]) + rows
+
+    write(tmp_path, "a.csv", export_at(37.0))
+    write(tmp_path, "b.csv", export_at(37.4))
+    write(tmp_path, "c.csv", export_at(39.0))
+
+    def crew(curves, cadence='"measured"'):
+        return write(tmp_path, "crew.toml", f"cadence = {cadence}\n" + "".join(
+            f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+            + (f'force_curve = "{curves[i]}"\n' if i < len(curves) else "peak_force = 1300.0\n")
+            for i, n in enumerate("ABCD")))
+
+    c = crew_mod.load_crew(crew(["a.csv", "b.csv"]))
+    assert c.cadence == pytest.approx(37.2, abs=1e-12)        # the medians 37.0 and 37.4
+    code, out, err = run(capsys, "simulate", M4, "--crew", crew(["a.csv", "b.csv"]), "--engine", "batch")
+    assert code == 0, err
+    result = json.loads(out)
+    assert {n: m["stroke_rate"] for n, m in result["measured"].items()} == {"A": 37.0, "B": 37.4}
+    assert result["cadence_source"] == "measured" and result["cadence"] == pytest.approx(37.2, abs=1e-12)
+    same = json.loads(run(capsys, "simulate", M4, "--crew", crew(["a.csv", "b.csv"], "37.2"),
+                          "--engine", "batch")[1])
+    assert result["mean_surge_velocity"] == same["mean_surge_velocity"] and same["cadence_source"] == "crew file"
+    for curves, needle in ((["a.csv", "c.csv"], "not one piece (A 37.0 /min, B 39.0 /min)"),
+                           ([], "none gives a stroke rate")):
+        with pytest.raises(crew_mod.ScenarioError, match=r"cadence: .*" + re.escape(needle)):
+            crew_mod.load_crew(crew(curves))
+    code, out, err = run(capsys, "simulate", M4, "--crew", crew([], '"fast"'))
+    assert code == 2 and "cadence" in err
