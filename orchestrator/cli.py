@@ -384,9 +384,24 @@ def cmd_simulate_crew(args, api):
             said.append(f"{m['stroke_rate']:.1f} /min")
         if m["boat_speed"] is not None:
             said.append(f"boat {m['boat_speed']:.2f} m/s ({m['speed_source']})")
-        heading.append(f"{name}'s EmPower export, measured: {', '.join(said)}")
+        heading.append(f"{name}'s EmPower export, measured: {', '.join(said)}"
+                       + _oarlock_settings(m, sc["rigging"]))
     return _report_simulation(result, wall, args.json or args.engine == "batch", args.out,
                               "\n".join(heading))
+
+
+def _oarlock_settings(measured, rigging):
+    """"; the port oarlock, oar 3.74 m, inboard 1.15 m (...)" of an EmPower
+    export's oarlock settings, with the boat file's rigging where it differs
+    by more than half a centimetre (the simulation rows the boat file's)."""
+    said = [f"the {measured['oarlock_side']} oarlock"] if measured.get("oarlock_side") else []
+    oar, inboard = measured.get("oar_length"), measured.get("inboard")
+    if oar is not None:
+        said.append(f"oar {oar:.2f} m, inboard {inboard:.2f} m")
+        if abs(oar - rigging["oar_length"]) > 0.005 or abs(inboard - rigging["inboard"]) > 0.005:
+            said[-1] += (f" (rowed here on the boat file's {rigging['oar_length']:.2f} / "
+                         f"{rigging['inboard']:.2f} m)")
+    return "; " + ", ".join(said) if said else ""
 
 
 def _report_simulation(result, wall, as_json, out, heading=None):

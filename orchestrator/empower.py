@@ -20,7 +20,10 @@ LiNK Logbook writes a session as a CSV file of sections (session, device and
 oarlock information, summaries, then the per-stroke table, "Per-Stroke
 Data:" in LiNK 2.x and "Session Detail Data:" in LiNK 1.x), each table a
 header row of names and a row of units in parentheses, ``---`` where a
-stroke has no value. ``stroke_profile`` finds the per-stroke table by its
+stroke has no value. Its "Oarlock Settings" block gives the oar length and
+inboard the oarlock was set up with (cm) and its side (``oarlock_settings``),
+reported with the strokes, not rowed: the boat file's rigging is.
+``stroke_profile`` finds the per-stroke table by its
 header, keeps the strokes with all five values whose peak force exceeds the
 threshold (of one ``Interval`` of the session if asked: pick the piece at
 race pace), and takes the median of each value over them: the typical
@@ -96,13 +99,55 @@ class StrokeProfile:
     boat_speed: float | None = None       # m/s, their median boat speed (GPS, else the impeller's)
     speed_source: str | None = None       # "GPS" or "impeller"
     work: float | None = None             # J, their median handle work a stroke (one oarlock)
+    # the oarlock's settings as LiNK wrote them (``oarlock_settings``): oar
+    # length and inboard (m) and the side ("port" or "starboard"), None where absent
+    oar_length: float | None = None
+    inboard: float | None = None
+    oarlock_side: str | None = None
 
     def measured(self, interval=None):
         """What the export says of its strokes beside the curve: {"strokes",
         "interval", "stroke_rate" /min, "boat_speed" m/s, "speed_source",
-        "work" J a stroke at one oarlock}."""
+        "work" J a stroke at one oarlock, "oar_length" and "inboard" m and
+        "oarlock_side", the oarlock's settings}."""
         return {"strokes": self.strokes, "interval": interval, "stroke_rate": self.stroke_rate,
-                "boat_speed": self.boat_speed, "speed_source": self.speed_source, "work": self.work}
+                "boat_speed": self.boat_speed, "speed_source": self.speed_source, "work": self.work,
+                "oar_length": self.oar_length, "inboard": self.inboard, "oarlock_side": self.oarlock_side}
+
+
+# cm: the oar lengths and inboards an oarlock's settings may hold (sculls are
+# about 285-290 cm long with 86-89 cm inboard, sweep oars 370-376 with
+# 113-117: Concept2's rigging chart); a value outside is taken as unset (a
+# LiNK 1.26 export seen writes 0 and 90760488)
+OAR_LENGTH_CM = (150.0, 450.0)
+INBOARD_CM = (50.0, 150.0)
+
+
+def oarlock_settings(lines):
+    """{"oar_length" m, "inboard" m, "oarlock_side"} from LiNK's "Oarlock
+    Settings" block (cells "Oar Length:", "Inboard Length:" (cm) and "Port
+    Starboard:", each followed by its value; "---" where unset), None for each
+    that is absent, unset or out of range."""
+    found = {}
+    for _, cells in lines:
+        for k, c in enumerate(cells[:-1]):
+            label = c.strip().lower()
+            if label in ("oar length:", "inboard length:", "port starboard:"):
+                found.setdefault(label, cells[k + 1].strip())
+
+    def length(label, bounds):
+        try:
+            x = float(found.get(label, ""))
+        except ValueError:
+            return None
+        return x / 100.0 if bounds[0] <= x <= bounds[1] else None
+
+    oar, inboard = length("oar length:", OAR_LENGTH_CM), length("inboard length:", INBOARD_CM)
+    if oar is not None and inboard is not None and not inboard < oar:
+        oar = inboard = None
+    side = found.get("port starboard:", "").lower()
+    return {"oar_length": oar, "inboard": inboard,
+            "oarlock_side": side if side in ("port", "starboard") else None}
 
 
 SECTIONS = ("per-stroke data:", "session detail data:")   # LiNK 2.x, LiNK 1.x
@@ -234,7 +279,8 @@ def stroke_profile(lines, path, rig, interval=None):
     speed, source = (gps, "GPS") if gps is not None else (impeller, "impeller") if impeller is not None \
         else (None, None)
     return StrokeProfile(med["catch"], med["slip"], med["finish"], med["wash"], med["peak"] * scale,
-                         med["peak_angle"], len(kept), line0, rate, speed, source, work)
+                         med["peak_angle"], len(kept), line0, rate, speed, source, work,
+                         **oarlock_settings(lines[:k]))
 
 
 def profile_points(profile, rig):

@@ -148,7 +148,8 @@ def test_the_export_says_what_rate_and_boat_speed_its_strokes_were_rowed_at(tmp_
         f"{i},{v},{r},{k},500,-55,4,33,10,600,900,{p},-12\n" for k, (i, v, r, p) in enumerate(rows, start=1))
     c = crew_mod.read_force_curve(write(tmp_path, "e.csv", text), "sweep", 1)
     assert c.measured == {"strokes": 5, "interval": 1, "stroke_rate": 35.0, "boat_speed": 5.05,
-                          "speed_source": "GPS", "work": 900.0}
+                          "speed_source": "GPS", "work": 900.0, "oar_length": None, "inboard": None,
+                          "oarlock_side": None}
     code, out, err = run(capsys, "simulate", M4, "--crew", write(tmp_path, "crew.toml", "".join(
         f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
         + ('force_curve = "e.csv"\ninterval = 1\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD")),
@@ -249,3 +250,34 @@ def test_the_crew_rows_at_the_exports_rate_when_asked(tmp_path, capsys):
             crew_mod.load_crew(crew(curves))
     code, out, err = run(capsys, "simulate", M4, "--crew", crew([], '"fast"'))
     assert code == 2 and "cadence" in err
+
+
+def test_the_exports_oarlock_settings_are_read_and_set_beside_the_boat_files(tmp_path, capsys):
+    """LiNK's "Oarlock Settings" (oar and inboard in cm, the side) are reported
+    in m; unset or implausible values (a LiNK 1.26 export writes 0 and
+    90760488) are None; simulate --crew says where the boat file's rig differs."""
+    m = crew_mod.read_force_curve(EXAMPLE, "sweep", 2).measured
+    assert (m["oar_length"], m["inboard"], m["oarlock_side"]) == (3.74, 1.15, "port")
+    block = ("Session Information:,,,,Device Information:,,,,Oarlock Information:,,,,Oarlock Settings:\n"
+             "Type:,Just Go,,,Serial:,1,,,,,,,Port Starboard:,{side}\n"
+             "System of Units:,Meters/Split500,,,Firmware Version:,2,,,,,,,Oar Length:,{oar}\n"
+             "Speed Input:,GPS,,,Profile Version:,0.02,,,,,,,Inboard Length:,{inboard}\n")
+    strokes = [(1, -60, 5, 40, 12, 600, -15)] * 5
+    for (side, oar, inboard), said in ((("Starboard", "287", "88"), (2.87, 0.88, "starboard")),
+                                       (("32", "0", "90760488"), (None, None, None)),
+                                       (("---", "---", "---"), (None, None, None)),
+                                       (("Port", "88", "287"), (None, None, "port"))):
+        text = block.format(side=side, oar=oar, inboard=inboard) + export(strokes).split("\n", 1)[1]
+        got = crew_mod.read_force_curve(write(tmp_path, "e.csv", text), "scull").measured
+        assert (got["oar_length"], got["inboard"], got["oarlock_side"]) == said, (side, oar, inboard)
+    crew = write(tmp_path, "crew.toml", "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + (f'force_curve = "{EXAMPLE}"\ninterval = 2\n' if n == "A" else "peak_force = 1300.0\n")
+        for n in "ABCD"))
+    boat = os.path.join(STUDIES, "boats", "m4-.toml")
+    for extra, tail in (([], "the port oarlock, oar 3.74 m, inboard 1.15 m\n"),
+                        (["--set", "rigging.oar_length=3.76"], "(rowed here on the boat file's 3.76 / 1.15 m)\n")):
+        code, out, err = run(capsys, "simulate", boat, "--crew", crew, "--out", str(tmp_path / "run"), *extra)
+        assert code == 0, err
+        line = next(x for x in out.splitlines(keepends=True) if x.startswith("A's EmPower export"))
+        assert line.endswith(tail), line
