@@ -345,6 +345,9 @@ def load_crew(path, rig="sweep"):
         raise ScenarioError(path, "name", f"expected a string, got {shown(name)}")
     cadence = data.get("cadence")
     if cadence is not None and cadence != MEASURED:
+        if isinstance(cadence, str):
+            raise ScenarioError(path, "cadence", f'expected a number (strokes/min) or "{MEASURED}", '
+                                                 f"got {shown(cadence)}")
         cadence = _positive(cadence, path, "cadence", "strokes/min")
         if cadence > 120.0:
             raise ScenarioError(path, "cadence", f"must be at most 120 strokes/min, got {cadence:g}")

@@ -249,7 +249,7 @@ def test_the_crew_rows_at_the_exports_rate_when_asked(tmp_path, capsys):
         with pytest.raises(crew_mod.ScenarioError, match=r"cadence: .*" + re.escape(needle)):
             crew_mod.load_crew(crew(curves))
     code, out, err = run(capsys, "simulate", M4, "--crew", crew([], '"fast"'))
-    assert code == 2 and "cadence" in err
+    assert code == 2 and 'cadence: expected a number (strokes/min) or "measured", got \'fast\'' in err, err
 
 
 def test_the_exports_oarlock_settings_are_read_and_set_beside_the_boat_files(tmp_path, capsys):
