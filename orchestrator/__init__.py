@@ -11,6 +11,9 @@ The public API (rowsim.api; the ``rowsim`` command line is built on it):
 - :func:`run_study` runs a polynomial-chaos sensitivity study and returns a
   :class:`StudyResult` (the summary and the fitted :class:`Expansion` per
   output);
+- :func:`describe_force_curve` says what rowsim reads from a gate-force file
+  (an EmPower export's intervals, a curve's arc and peak), before a crew
+  file names it;
 - :class:`RowsimError` is the base of every error rowsim raises on purpose,
   each carrying its ``exit_status`` (rowsim.errors);
 - ``rowsim.paths`` knows where the shipped boat and study files are.
@@ -32,7 +35,7 @@ _EXPORTS = {
     "load_scenario": "api", "simulate": "api", "run_study": "api", "run_race": "api",
     "validate": "api", "posture": "api",
     "Scenario": "api", "SimulationResult": "api", "StudyResult": "api",
-    "load_crew": "api", "simulate_crew": "api", "lineup": "api",
+    "load_crew": "api", "simulate_crew": "api", "lineup": "api", "describe_force_curve": "crew",
     "Expansion": "pce", "RowsimError": "errors",
 }
 __all__ = sorted(_EXPORTS) + ["paths"]

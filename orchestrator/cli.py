@@ -178,6 +178,14 @@ def _parser():
                         "into the FMU's start values (the law's intercept, its slopes zero)")
     ef.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a scenario value by its dotted key; may repeat")
+    fc = sub.add_parser("force-curve", help="what rowsim reads from a gate-force file: an EmPower "
+                                            "export's intervals, or a curve's arc and peak")
+    fc.add_argument("file", help="a generic, PowerLine or EmPower (LiNK Logbook CSV) gate-force file")
+    fc.add_argument("--rig", choices=("scull", "sweep"), default="sweep",
+                    help="the boat's rig: an EmPower export's slip and wash threshold (100 N scull, "
+                         "200 N sweep; default sweep)")
+    fc.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
     po = sub.add_parser("posture", help="each rower's joint angles at the catch and the finish, "
                                         "and the legs of the measured posture")
     po.add_argument("scenario", help="scenario file (TOML), e.g. studies/lw1x_race.toml")
@@ -599,6 +607,41 @@ def cmd_export_fmu(args):
     return 0
 
 
+def cmd_force_curve(args):
+    import rowsim
+    d = rowsim.describe_force_curve(args.file, args.rig)
+    if args.json:
+        print(output.dumps(d))
+        return 0
+    if d["layout"] != "EmPower":
+        print(f"{d['file']}: {d['layout']} curve, {d['samples']} samples over the drive from "
+              f"{d['catch_angle']:g} to {d['finish_angle']:g} deg, peak {d['peak']:.1f} N")
+        return 0
+    said = [f"the {d['oarlock_side']} oarlock"] if d["oarlock_side"] else []
+    if d["oar_length"] is not None:
+        said.append(f"oar {d['oar_length']:.2f} m, inboard {d['inboard']:.2f} m")
+    print(f"{d['file']}: EmPower export ({args.rig}: strokes with a peak above {d['threshold']:g} N)"
+          + (f"; {', '.join(said)}" if said else ""))
+    print(f"{'interval':>8} {'strokes':>7} {'rate':>5} {'boat m/s':>8} {'catch':>6} {'slip':>5} "
+          f"{'finish':>6} {'wash':>5} {'peak N':>7} {'at deg':>6} {'work J':>7}")
+
+    def cell(x, f):
+        return "-" if x is None else format(x, f)
+
+    for r in d["intervals"]:
+        name = "all" if r["interval"] is None else str(r["interval"])
+        if "strokes" in r:
+            print(f"{name:>8} {r['strokes']:>7} {cell(r['stroke_rate'], '5.1f'):>5} "
+                  f"{cell(r['boat_speed'], '8.2f'):>8} {r['catch']:6.1f} {r['slip']:5.1f} "
+                  f"{r['finish']:6.1f} {r['wash']:5.1f} {r['peak']:7.1f} {r['peak_angle']:6.1f} "
+                  f"{cell(r['work'], '7.1f'):>7}")
+        if "refused" in r:
+            print(f"{name:>8}  no curve: {r['refused']}")
+    print("(medians over each interval's strokes; deg; rate /min; `interval = N` in a crew file "
+          "rows that interval's curve)")
+    return 0
+
+
 def cmd_posture(args):
     from . import api
     sc = api.Scenario(scenario.with_overrides(scenario.load(args.scenario), args.set, args.scenario),
@@ -695,7 +738,7 @@ def main(argv=None):
         args = _parser().parse_args(argv)
         with quiet_numerics():
             return {"simulate": cmd_simulate, "calibrate": cmd_calibrate, "lineup": cmd_lineup,
-                    "posture": cmd_posture,
+                    "posture": cmd_posture, "force-curve": cmd_force_curve,
                     "race": cmd_race,
                     "build-fmus": cmd_build_fmus, "export-ssp": cmd_export_ssp,
                     "export-fmu": cmd_export_fmu,

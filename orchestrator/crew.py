@@ -187,6 +187,45 @@ def _columns(header, path, line, wanted):
     return out
 
 
+def describe_force_curve(path, rig="sweep"):
+    """What rowsim reads from a gate-force file (``rowsim force-curve``):
+    {"file", "layout": "EmPower", "generic" or "PowerLine", "rig"}; for an
+    EmPower export also "threshold" (N) and "intervals": one {"interval" (None:
+    the whole session), "strokes", "stroke_rate" /min, "boat_speed" m/s,
+    "speed_source", "work" J, "catch", "slip", "finish", "wash",
+    "peak_angle" deg, "peak" N; and "refused", the reason, where no curve
+    is made of them (then the numbers may be missing)} a row, and the
+    oarlock's settings ("oar_length", "inboard" m, "oarlock_side"); for the
+    other layouts "catch_angle", "finish_angle" (deg), "peak" (N) and
+    "samples" of the drive. ScenarioError as ``read_force_curve`` for a file
+    rowsim cannot read at all."""
+    path = str(path)
+    lines = _read_lines(path)
+    if lines and empower.is_empower(lines):
+        rows = []
+        for i, p in empower.intervals(lines, path, rig):
+            if isinstance(p, str):
+                rows.append({"interval": i, "refused": p})
+                continue
+            m = p.measured(i)
+            rows.append({**{k: m[k] for k in ("interval", "strokes", "stroke_rate", "boat_speed",
+                                               "speed_source", "work")},
+                         "catch": p.catch, "slip": p.slip, "finish": p.finish, "wash": p.wash,
+                         "peak_angle": p.peak_angle, "peak": p.peak})
+            try:                           # whether the five points make a curve
+                empower.profile_curve(p, rig, path)
+            except ScenarioError as exc:
+                rows[-1]["refused"] = exc.message
+        return {"file": path, "layout": "EmPower", "rig": rig, "threshold": empower.THRESHOLD[rig],
+                **empower.oarlock_settings(lines), "intervals": rows}
+    c = read_force_curve(path, rig)
+    names = [h.strip().lower() for h in lines[0][1]]
+    generic = "angle_deg" in names or "force_n" in names        # as read_force_curve tells them
+    return {"file": path, "layout": "generic" if generic else "PowerLine", "rig": rig,
+            "catch_angle": c.catch_angle, "finish_angle": c.finish_angle, "peak": c.peak,
+            "samples": len(c.knots)}
+
+
 def read_force_curve(path, rig="sweep", interval=None):
     """The ForceCurve of a generic, PowerLine or EmPower gate-force file
     (module docstring). rig: the boat's, "scull" or "sweep" (an EmPower

@@ -283,6 +283,40 @@ def stroke_profile(lines, path, rig, interval=None):
                          **oarlock_settings(lines[:k]))
 
 
+def intervals(lines, path, rig):
+    """The export's intervals, in the order the per-stroke table first lists
+    them: [(interval, StrokeProfile or the reason it has none (str))], then
+    (None, ...) for the whole session; [(None, ...)] alone without an Interval
+    column. What ``interval = N`` of a crew file would take from each: a coach
+    picks the piece at race pace from it (``rowsim force-curve``)."""
+    k = _header(lines)
+    whole = [(None, _profile_or_reason(lines, path, rig, None))]
+    if k is None:
+        return whole
+    names = [h.strip().lower() for h in lines[k][1]]
+    if "interval" not in names:
+        return whole
+    c = names.index("interval")
+    seen = []
+    for _, cells in lines[k + 2:]:
+        if len(cells) <= c or not any(x.strip() for x in cells):
+            break                          # the table has ended
+        try:
+            i = float(cells[c])
+        except ValueError:
+            continue                       # stroke_profile names a bad row when asked for it
+        if math.isfinite(i) and i not in seen:
+            seen.append(int(i) if i == int(i) else i)
+    return [(i, _profile_or_reason(lines, path, rig, i)) for i in seen] + whole
+
+
+def _profile_or_reason(lines, path, rig, interval):
+    try:
+        return stroke_profile(lines, path, rig, interval)
+    except ScenarioError as exc:
+        return exc.message
+
+
 def profile_points(profile, rig):
     """The profile's five (angle deg, force N) points, catch to finish."""
     p, T = profile, THRESHOLD[rig]

@@ -281,3 +281,29 @@ def test_the_exports_oarlock_settings_are_read_and_set_beside_the_boat_files(tmp
         assert code == 0, err
         line = next(x for x in out.splitlines(keepends=True) if x.startswith("A's EmPower export"))
         assert line.endswith(tail), line
+
+
+def test_force_curve_lists_an_exports_intervals_as_a_crew_file_would_read_them(tmp_path, capsys):
+    """`rowsim force-curve`: each interval's medians are what ``interval = N``
+    takes (the same StrokeProfile), the whole session last; an interval whose
+    five points make no curve says why; other layouts give their arc and peak."""
+    code, out, err = run(capsys, "force-curve", EXAMPLE, "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert (d["layout"], d["threshold"], d["oar_length"], d["oarlock_side"]) == ("EmPower", 200.0, 3.74, "port")
+    assert [r["interval"] for r in d["intervals"]] == [1, 2, None]
+    assert [r["strokes"] for r in d["intervals"]] == [20, 58, 78]
+    for row in d["intervals"]:
+        m = crew_mod.read_force_curve(EXAMPLE, "sweep", row["interval"]).measured
+        assert {k: row[k] for k in m if k in row} == {k: m[k] for k in m if k in row}
+        assert "refused" not in row
+    bad = export([(1, -60, 5, 40, 12, 600, -15)] * 5 + [(2, -62, 4, 38, 19, 300, 32)] * 5)
+    code, out, err = run(capsys, "force-curve", write(tmp_path, "e.csv", bad), "--rig", "scull")
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[2].split()[:2] == ["1", "5"] and lines[3].split()[:2] == ["2", "5"]
+    assert lines[4].startswith("       2  no curve: the median stroke is no profile")
+    code, out, err = run(capsys, "force-curve", os.path.join(STUDIES, "crews", "ada_gate_force.csv"))
+    assert code == 0 and out.startswith(os.path.join(STUDIES, "crews", "ada_gate_force.csv") + ": generic curve")
+    code, out, err = run(capsys, "force-curve", write(tmp_path, "x.csv", "angle_deg,force_N\n1,nope\n"))
+    assert code == 2 and out == "" and "x.csv: line 2" in err, err
