@@ -637,6 +637,8 @@ def cmd_force_curve(args):
                   f"{cell(r['work'], '7.1f'):>7}")
         if "refused" in r:
             print(f"{name:>8}  no curve: {r['refused']}")
+    if d["intervals_left_out"]:
+        print(f"({d['intervals_left_out']} more intervals not listed)")
     print("(medians over each interval's strokes; deg; rate /min; `interval = N` in a crew file "
           "rows that interval's curve)")
     return 0

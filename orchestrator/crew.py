@@ -195,7 +195,8 @@ def describe_force_curve(path, rig="sweep"):
     "speed_source", "work" J, "catch", "slip", "finish", "wash",
     "peak_angle" deg, "peak" N; and "refused", the reason, where no curve
     is made of them (then the numbers may be missing)} a row, and the
-    oarlock's settings ("oar_length", "inboard" m, "oarlock_side"); for the
+    oarlock's settings ("oar_length", "inboard" m, "oarlock_side"), and
+    "intervals_left_out", how many past the first empower.MAX_INTERVALS; for the
     other layouts "catch_angle", "finish_angle" (deg), "peak" (N) and
     "samples" of the drive. ScenarioError as ``read_force_curve`` for a file
     rowsim cannot read at all."""
@@ -203,7 +204,8 @@ def describe_force_curve(path, rig="sweep"):
     lines = _read_lines(path)
     if lines and empower.is_empower(lines):
         rows = []
-        for i, p in empower.intervals(lines, path, rig):
+        described, left_out = empower.intervals(lines, path, rig)
+        for i, p in described:
             if isinstance(p, str):
                 rows.append({"interval": i, "refused": p})
                 continue
@@ -217,7 +219,7 @@ def describe_force_curve(path, rig="sweep"):
             except ScenarioError as exc:
                 rows[-1]["refused"] = exc.message
         return {"file": path, "layout": "EmPower", "rig": rig, "threshold": empower.THRESHOLD[rig],
-                **empower.oarlock_settings(lines), "intervals": rows}
+                **empower.oarlock_settings(lines), "intervals": rows, "intervals_left_out": left_out}
     c = read_force_curve(path, rig)
     names = [h.strip().lower() for h in lines[0][1]]
     generic = "angle_deg" in names or "force_n" in names        # as read_force_curve tells them

@@ -283,19 +283,23 @@ def stroke_profile(lines, path, rig, interval=None):
                          **oarlock_settings(lines[:k]))
 
 
+MAX_INTERVALS = 100        # the intervals ``intervals`` describes (a session of pieces has a few dozen)
+
+
 def intervals(lines, path, rig):
     """The export's intervals, in the order the per-stroke table first lists
-    them: [(interval, StrokeProfile or the reason it has none (str))], then
+    them: ([(interval, StrokeProfile or the reason it has none (str))], then
     (None, ...) for the whole session; [(None, ...)] alone without an Interval
-    column. What ``interval = N`` of a crew file would take from each: a coach
-    picks the piece at race pace from it (``rowsim force-curve``)."""
+    column; the number of intervals left out past the first MAX_INTERVALS).
+    What ``interval = N`` of a crew file would take from each: a coach picks
+    the piece at race pace from it (``rowsim force-curve``)."""
     k = _header(lines)
     whole = [(None, _profile_or_reason(lines, path, rig, None))]
     if k is None:
-        return whole
+        return whole, 0
     names = [h.strip().lower() for h in lines[k][1]]
     if "interval" not in names:
-        return whole
+        return whole, 0
     c = names.index("interval")
     seen = []
     for _, cells in lines[k + 2:]:
@@ -307,7 +311,8 @@ def intervals(lines, path, rig):
             continue                       # stroke_profile names a bad row when asked for it
         if math.isfinite(i) and i not in seen:
             seen.append(int(i) if i == int(i) else i)
-    return [(i, _profile_or_reason(lines, path, rig, i)) for i in seen] + whole
+    return ([(i, _profile_or_reason(lines, path, rig, i)) for i in seen[:MAX_INTERVALS]] + whole,
+            max(0, len(seen) - MAX_INTERVALS))
 
 
 def _profile_or_reason(lines, path, rig, interval):
