@@ -392,8 +392,12 @@ def cmd_simulate_crew(args, api):
             said.append(f"{m['stroke_rate']:.1f} /min")
         if m["boat_speed"] is not None:
             said.append(f"boat {m['boat_speed']:.2f} m/s ({m['speed_source']})")
-        heading.append(f"{name}'s EmPower export, measured: {', '.join(said)}"
-                       + _oarlock_settings(m, sc["rigging"]))
+        if m.get("oarlocks"):            # a sculler's two exports: their mean, and each one's peak
+            said.append("two oarlocks, peaks " + " and ".join(
+                f"{o['peak']:.0f} N" + (f" ({o['oarlock_side']})" if o.get("oarlock_side") else "")
+                for o in m["oarlocks"]))
+        heading.append(f"{name}'s EmPower export{'s' if m.get('oarlocks') else ''}, measured: "
+                       f"{', '.join(said)}" + _oarlock_settings(m, sc["rigging"]))
     return _report_simulation(result, wall, args.json or args.engine == "batch", args.out,
                               "\n".join(heading))
 

@@ -13,6 +13,7 @@ stroke in the order the file lists them:
     stature = 1.94                   # m
     side = "port"                    # port, starboard or both (sweep boats; ignored for sculls)
     force_curve = "curves/ada.csv"   # a measured gate-force curve (relative to this file) ...
+    # force_curve = ["a.csv", "b.csv"]  # (a sculler: both oarlocks' curves, rowed as their mean)
     # interval = 2                   # (an EmPower export only: the interval to take the strokes from)
     # peak_force = 1300.0            # ... or a peak force, N, for the boat's polynomial curve
 
@@ -112,6 +113,9 @@ class Rower:
     peak_force: float | None = None   # N (polynomial curve)
     curve: ForceCurve | None = None
     fullness: str = "profile"         # an EmPower curve's hump: "profile" or "work" (match_measured_work)
+    # a sculler's two oarlocks' curves, where the crew file gives both
+    # (``curve`` is then their mean, ``mean_of_oarlocks``); None otherwise
+    oarlock_curves: tuple | None = None
 
 
 @dataclass
@@ -426,24 +430,35 @@ def load_crew(path, rig="sweep"):
             raise ScenarioError(path, f"{key}.side", f"must be one of {', '.join(SIDES)}, got {shown(side)}")
         if ("force_curve" in r) == ("peak_force" in r):
             raise ScenarioError(path, key, "give either force_curve (a file) or peak_force (N)")
-        curve = peak = None
+        curve = peak = pair = None
         if "force_curve" in r:
             f = r["force_curve"]
-            if not isinstance(f, str) or not f:
-                raise ScenarioError(path, f"{key}.force_curve", f"expected a file name, got {shown(f)}")
+            files = f if isinstance(f, list) else [f]
+            if isinstance(f, list) and (rig != "scull" or len(f) != 2):
+                raise ScenarioError(path, f"{key}.force_curve", "a list of files is a sculler's two "
+                                                                "oarlocks, [one, other]" + (
+                                        "" if rig == "scull" else "; a sweep rower has one oarlock"))
+            if not all(isinstance(x, str) and x for x in files):
+                raise ScenarioError(path, f"{key}.force_curve", f"expected a file name"
+                                    f"{' or two' if rig == 'scull' else ''}, got {shown(f)}")
             interval = r.get("interval")
             if interval is not None and (isinstance(interval, bool) or not isinstance(interval, int)
                                          or not 1 <= interval <= 100_000):
                 raise ScenarioError(path, f"{key}.interval", f"expected an interval number (1, 2, ...) "
                                                              f"of the EmPower export, got {shown(interval)}")
-            curve = read_force_curve(os.path.join(folder, f), rig, interval)
+            read = [read_force_curve(os.path.join(folder, x), rig, interval) for x in files]
             fullness = r.get("fullness", "profile")
             if fullness not in FULLNESS:
                 raise ScenarioError(path, f"{key}.fullness", f"must be one of {', '.join(FULLNESS)}, "
                                                              f"got {shown(fullness)}")
-            if fullness == "work" and (curve.profile is None or curve.profile.work is None):
+            if fullness == "work" and any(c.profile is None or c.profile.work is None for c in read):
                 raise ScenarioError(path, f"{key}.fullness", '"work" needs an EmPower export whose strokes '
                                                              "give their Work (J) for force_curve")
+            if len(read) == 2:
+                pair = tuple(read)
+                curve = mean_of_oarlocks(pair)
+            else:
+                curve = read[0]
         else:
             fullness = "profile"
             if "fullness" in r:
@@ -453,7 +468,7 @@ def load_crew(path, rig="sweep"):
                 raise ScenarioError(path, f"{key}.interval", "an interval is picked only from an "
                                                              "EmPower export (force_curve)")
             peak = _positive(r["peak_force"], path, f"{key}.peak_force", "N", MAX_GATE_FORCE)
-        rowers.append(Rower(nm, mass, stature, side, peak, curve, fullness))
+        rowers.append(Rower(nm, mass, stature, side, peak, curve, fullness, pair))
     source = None if cadence is None else MEASURED if cadence == MEASURED else "crew file"
     if cadence == MEASURED:
         cadence = measured_cadence(rowers, path)
@@ -487,6 +502,39 @@ def measured_cadence(rowers, path):
     return float(np.mean(list(rates.values())))
 
 
+def mean_of_oarlocks(curves):
+    """The one curve a sculler rows from their two oarlocks' ``curves``
+    (ForceCurves): components/oars.py gives a sculler's two oarlocks one
+    force law, so the curve is the symmetric part of the two: catch and
+    finish angles the means of theirs, the force at each fraction u of the
+    arc the mean of the two forces at that fraction of their own arcs (on
+    the union of their samples, through each one's spline), its peak that
+    mean's largest sample. What one side pulls more than the other (it yaws
+    a real single) is left out. ``measured``, where the exports say: the
+    mean of the two (the fewer strokes), with "oarlocks", each one's."""
+    a, b = curves
+    u = np.union1d(np.asarray(a.knots, float), np.asarray(b.knots, float))
+    force = 0.5 * sum(c.peak * splines.evaluate(c.spline[1], c.spline[0], u) for c in curves)
+    force[0] = force[-1] = 0.0
+    peak = float(np.max(force))
+    measured = None
+    if a.measured is not None and b.measured is not None:
+        def mean(k):
+            xs = [c.measured[k] for c in curves if c.measured.get(k) is not None]
+            return float(np.mean(xs)) if xs else None
+        numbers = ("stroke_rate", "boat_speed", "work", "oar_length", "inboard", "work_fullness",
+                   "profile_fullness")
+        measured = {"strokes": min(a.measured["strokes"], b.measured["strokes"]),
+                    "interval": a.measured["interval"],
+                    **{k: mean(k) for k in numbers if k in a.measured or k in b.measured},
+                    "speed_source": a.measured["speed_source"] or b.measured["speed_source"],
+                    "oarlock_side": None,
+                    "oarlocks": [{**c.measured, "file": c.path, "peak": c.peak} for c in curves]}
+    return ForceCurve(f"{a.path} + {b.path}", 0.5 * (a.catch_angle + b.catch_angle),
+                      0.5 * (a.finish_angle + b.finish_angle), peak, u, force / peak,
+                      measured=measured, rig=a.rig)
+
+
 def match_measured_work(crew, scenario):
     """Set every EmPower curve with a measured work a stroke beside what that
     work says of it, on ``scenario``'s oar (the lever r_h (L - r_h) / L of
@@ -504,17 +552,19 @@ def match_measured_work(crew, scenario):
     L = float(scenario["rigging"]["oar_length"])
     lever = r_h * (L - r_h) / L
     for r in crew.rowers:
-        c = r.curve
-        if c is None or c.profile is None or c.profile.work is None:
-            continue
-        arc = c.finish_angle - c.catch_angle
-        profile_fill = float(np.sum((c.values[1:] + c.values[:-1]) / 2.0 * np.diff(c.knots)))
-        work_fill = c.profile.work / lever * 180.0 / np.pi / (c.peak * arc)
-        c.measured = {**c.measured, "work_fullness": work_fill, "profile_fullness": profile_fill}
-        if r.fullness == "work":
-            (c.catch_angle, c.finish_angle, c.peak, c.knots, c.values), q = empower.work_curve(
-                c.profile, c.rig, c.path, lever)
-            c.measured["fullness_exponent"] = q
+        for c in r.oarlock_curves or (r.curve,):      # a sculler's two oarlocks each
+            if c is None or c.profile is None or c.profile.work is None:
+                continue
+            arc = c.finish_angle - c.catch_angle
+            profile_fill = float(np.sum((c.values[1:] + c.values[:-1]) / 2.0 * np.diff(c.knots)))
+            work_fill = c.profile.work / lever * 180.0 / np.pi / (c.peak * arc)
+            c.measured = {**c.measured, "work_fullness": work_fill, "profile_fullness": profile_fill}
+            if r.fullness == "work":
+                (c.catch_angle, c.finish_angle, c.peak, c.knots, c.values), q = empower.work_curve(
+                    c.profile, c.rig, c.path, lever)
+                c.measured["fullness_exponent"] = q
+        if r.oarlock_curves:
+            r.curve = mean_of_oarlocks(r.oarlock_curves)
     return crew
 
 

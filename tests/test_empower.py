@@ -307,3 +307,61 @@ def test_force_curve_lists_an_exports_intervals_as_a_crew_file_would_read_them(t
     assert code == 0 and out.startswith(os.path.join(STUDIES, "crews", "ada_gate_force.csv") + ": generic curve")
     code, out, err = run(capsys, "force-curve", write(tmp_path, "x.csv", "angle_deg,force_N\n1,nope\n"))
     assert code == 2 and out == "" and "x.csv: line 2" in err, err
+
+
+def test_a_scullers_two_oarlocks_row_as_their_mean(tmp_path, capsys):
+    """force_curve = [one, other] for a sculler: the curve rowed is the mean
+    of the two at each fraction of their arcs (mean catch and finish), the
+    same whichever is named first; two copies of one export row exactly as
+    that export alone; the mean is the forces' mean where the two share
+    samples; a list is refused for sweep rowers and for other than two files."""
+    one = export([(1, -62, 5, 40, 12, 600, -15)] * 5)
+    other = export([(1, -58, 7, 44, 10, 500, -10)] * 5)
+    write(tmp_path, "a.csv", one)
+    write(tmp_path, "b.csv", other)
+    m1x = os.path.join(STUDIES, "boats", "m1x.toml")
+
+    def crew(files, extra=""):
+        return write(tmp_path, "crew.toml", f'[[rower]]\nname = "S"\nmass = 80.0\nstature = 1.85\n'
+                                            f"force_curve = {json.dumps(files)}\n{extra}")
+
+    c = crew_mod.load_crew(crew(["a.csv", "b.csv"]), "scull")
+    mean = c.rowers[0].curve
+    a, b = c.rowers[0].oarlock_curves
+    assert (mean.catch_angle, mean.finish_angle) == (-60.0, 42.0)
+    u = np.asarray(mean.knots)
+    want = 0.5 * (curve_at(a, a.catch_angle + u * (a.finish_angle - a.catch_angle))
+                  + curve_at(b, b.catch_angle + u * (b.finish_angle - b.catch_angle)))
+    assert np.allclose(mean.peak * np.asarray(mean.values), want, rtol=0, atol=1e-9)
+    assert mean.measured["oarlocks"][0]["peak"] == 600.0 and mean.measured["oarlocks"][1]["peak"] == 500.0
+
+    def speed(files):
+        code, out, err = run(capsys, "simulate", m1x, "--crew", crew(files), "--engine", "batch")
+        assert code == 0, err
+        return json.loads(out)["mean_surge_velocity"]
+
+    assert speed(["a.csv", "b.csv"]) == speed(["b.csv", "a.csv"])
+    assert speed(["a.csv", "a.csv"]) == speed("a.csv")
+    for files, rig, needle in ((["a.csv", "b.csv"], "sweep", "a sweep rower has one oarlock"),
+                               (["a.csv", "b.csv", "a.csv"], "scull", "a sculler's two oarlocks"),
+                               (["a.csv", 3], "scull", "expected a file name or two")):
+        with pytest.raises(crew_mod.ScenarioError, match=re.escape(needle)):
+            crew_mod.load_crew(crew(files, 'side = "port"\n'), rig)
+
+
+def test_a_scullers_two_work_matched_oarlocks_each_do_their_work(tmp_path):
+    """fullness = "work" with two oarlocks: each oarlock's hump is solved for
+    its own export's work, and the curve rowed is the mean of the two solved."""
+    write(tmp_path, "a.csv", export([(1, -62, 5, 40, 12, 1300, -15)] * 5))      # 900 J a stroke each
+    write(tmp_path, "b.csv", export([(1, -58, 7, 44, 10, 1200, -10)] * 5))
+    path = write(tmp_path, "crew.toml", '[[rower]]\nname = "S"\nmass = 80.0\nstature = 1.85\n'
+                                        'force_curve = ["a.csv", "b.csv"]\nfullness = "work"\n')
+    import rowsim
+    sc = rowsim.load_scenario(os.path.join(STUDIES, "boats", "m1x.toml"))
+    r = crew_mod.match_measured_work(crew_mod.load_crew(path, "scull"), sc).rowers[0]
+    a, b = r.oarlock_curves
+    assert "fullness_exponent" in a.measured and "fullness_exponent" in b.measured
+    again = crew_mod.mean_of_oarlocks((a, b))
+    assert np.array_equal(r.curve.values, again.values) and r.curve.peak == again.peak
+    assert r.curve.measured["work_fullness"] == pytest.approx(
+        0.5 * (a.measured["work_fullness"] + b.measured["work_fullness"]))
