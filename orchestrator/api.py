@@ -510,6 +510,17 @@ def _crew_order(sc, crew, order):
     return idx
 
 
+def seat_crew(scenario, crew, order=None) -> Scenario:
+    """The boat (a Scenario or boat file) with ``crew`` (a crew file or
+    load_crew's Crew) seated in ``order`` (rower names bow first, a list or
+    "NAME,NAME,..."; default the file's order, checked against the boat's
+    sides): the scenario ``simulate_crew`` rows, for any other use
+    (``rowsim calibrate --crew``)."""
+    from . import crew as crew_mod
+    sc, crew = _crew_args(scenario, crew)
+    return Scenario(crew_mod.crew_scenario(sc, crew, _crew_order(sc, crew, order)), sc.path)
+
+
 def simulate_crew(scenario, crew, order=None, engine="reference", progress=None,
                   drive="measured") -> SimulationResult:
     """One seat order of a crew to its periodic steady state.

@@ -194,9 +194,12 @@ def _parser():
                     help="override a scenario value by its dotted key; may repeat")
     c = sub.add_parser("calibrate", help="fit hydrodynamics.drag_scale to a target mean speed")
     c.add_argument("scenario")
-    c.add_argument("--target", type=float, required=True,
+    c.add_argument("--target", required=True,
                    help="target V_X, m/s through the water (a race on a stream: its course speed "
-                        "less environment.current_speed)")
+                        "less environment.current_speed), or 'measured': the boat speed the --crew "
+                        "file's EmPower exports logged")
+    c.add_argument("--crew", help="a crew file (README, 'Crews and line-ups') to seat in the boat")
+    c.add_argument("--order", help="with --crew: the rowers bow first, NAME,NAME,...")
     c.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     _drive_argument(c, "each run at the drive time the water asks for (rowsim simulate --drive water)")
     st = sub.add_parser("study", help="sample, simulate, fit polynomial chaos and report")
@@ -668,25 +671,44 @@ def cmd_posture(args):
 
 
 def cmd_calibrate(args):
-    from . import api
+    from . import api, crew as crew_mod
     from .calibrate import MAX_TARGET, calibrate_drag
-    if not (0.0 < args.target <= MAX_TARGET):
-        raise UsageError(f"--target must be a speed above 0 and at most {MAX_TARGET:g} m/s, "
-                         f"got {args.target:g}")
+    if args.order and not args.crew:
+        raise UsageError("--order seats a --crew")
+    measured = args.target.strip().lower() == "measured"
+    if measured and not args.crew:
+        raise UsageError("--target measured takes the boat speed of a --crew file's EmPower exports")
+    if not measured:
+        try:
+            target = float(args.target)
+        except ValueError:
+            raise UsageError(f"--target must be a speed in m/s or 'measured', got {args.target!r}") from None
+        if not (0.0 < target <= MAX_TARGET):
+            raise UsageError(f"--target must be a speed above 0 and at most {MAX_TARGET:g} m/s, "
+                             f"got {target:g}")
     b = load_boat(args.scenario, args.set)
+    data, extra = b.scenario, {}
+    if args.crew:
+        crew = api.load_crew(args.crew, api.Scenario(data, args.scenario))
+        data = dict(api.seat_crew(api.Scenario(data, args.scenario), crew, args.order))
+        if measured:
+            target = crew_mod.measured_speed(crew)
+        extra = {"crew": crew.name, "cadence": float(data["technique"]["cadence"]),
+                 "cadence_source": crew.cadence_source or "boat file"}
     speed = None
     if args.drive == "water":
-        drive_time.check_blade(b.scenario, args.scenario)
+        drive_time.check_blade(data, args.scenario)
         speed = lambda sc: api.simulate(api.Scenario(sc, args.scenario),  # noqa: E731
                                         drive="water").mean_surge_velocity
     scale, v, hist, converged = calibrate_drag(
-        b.scenario, args.target, speed=speed,
+        data, target, speed=speed,
         report=lambda s, v: sys.stderr.write(f"drag_scale {s:.5f}: V_X {v:.5f} m/s\n"))
     print(output.dumps({"drag_scale": scale, "mean_surge_velocity": v, "drive": args.drive,
+                        "target": target, "target_source": "measured" if measured else "given", **extra,
                         "converged": converged, "history": [list(h) for h in hist]}))
     if not converged:
         print(f"rowsim: drag_scale not converged in {len(hist)} runs (V_X {v:.5f} m/s against "
-              f"{args.target:g})", file=sys.stderr)
+              f"{target:g})", file=sys.stderr)
         return 1
     return 0
 

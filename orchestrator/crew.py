@@ -535,6 +535,30 @@ def mean_of_oarlocks(curves):
                       measured=measured, rig=a.rig)
 
 
+# the relative spread of the exports' boat speeds that is still one piece
+# (one boat's GPS logged by each oarlock's SpeedCoach)
+SPEED_SPREAD = 0.02
+
+
+def measured_speed(crew, path=None):
+    """The boat speed (m/s) the crew's EmPower exports measured: the mean of
+    their median speeds (GPS, else the impeller's; over the ground). A
+    ScenarioError naming the crew file if none gives one, or if they differ
+    by more than SPEED_SPREAD of their mean (then they are not one piece)."""
+    path = path or crew.path
+    speeds = {r.name: r.curve.measured["boat_speed"] for r in crew.rowers
+              if r.curve is not None and r.curve.measured is not None
+              and r.curve.measured.get("boat_speed") is not None}
+    if not speeds:
+        raise ScenarioError(path, None, "no rower's EmPower export gives a boat speed to calibrate to")
+    mean = float(np.mean(list(speeds.values())))
+    lo, hi = min(speeds, key=speeds.get), max(speeds, key=speeds.get)
+    if speeds[hi] - speeds[lo] > SPEED_SPREAD * mean:
+        raise ScenarioError(path, None, f"the exports are not one piece: boat speeds {lo} "
+                                        f"{speeds[lo]:.2f} m/s, {hi} {speeds[hi]:.2f} m/s")
+    return mean
+
+
 def match_measured_work(crew, scenario):
     """Set every EmPower curve with a measured work a stroke beside what that
     work says of it, on ``scenario``'s oar (the lever r_h (L - r_h) / L of

@@ -365,3 +365,36 @@ def test_a_scullers_two_work_matched_oarlocks_each_do_their_work(tmp_path):
     assert np.array_equal(r.curve.values, again.values) and r.curve.peak == again.peak
     assert r.curve.measured["work_fullness"] == pytest.approx(
         0.5 * (a.measured["work_fullness"] + b.measured["work_fullness"]))
+
+
+def test_calibrate_fits_the_boats_drag_to_the_speed_the_exports_measured(tmp_path, capsys):
+    """calibrate --crew --target measured: the drag factor at which the crew,
+    at its exports' rate, rows the boat speed its exports logged; that factor
+    given back to simulate --crew rows that speed; refusals name what is missing."""
+    header = HEADER.replace("Interval,Stroke Rate,", "Interval,Speed (GPS),Stroke Rate,").replace(
+        "(Interval),(SPM),", "(Interval),(M/S),(SPM),")
+    rows = "".join(f"1,{v},30,{k},500,-62,5,40,12,600,900,{p},-15\n"
+                   for k, (v, p) in enumerate([(4.3, 590), (4.4, 600), (4.5, 610), (4.4, 600), (4.4, 605)],
+                                              start=1))
+    write(tmp_path, "e.csv", export([]).replace(HEADER, header) + rows)
+    crew = write(tmp_path, "crew.toml", 'cadence = "measured"\n[[rower]]\nname = "S"\nmass = 80.0\n'
+                                        'stature = 1.85\nforce_curve = "e.csv"\n')
+    m1x = os.path.join(STUDIES, "boats", "m1x.toml")
+    code, out, err = run(capsys, "calibrate", m1x, "--crew", crew, "--target", "measured")
+    assert code == 0, err
+    fit = json.loads(out)
+    assert (fit["target"], fit["target_source"], fit["cadence"], fit["cadence_source"]) == (4.4, "measured", 30.0,
+                                                                                          "measured")
+    code, out, err = run(capsys, "simulate", m1x, "--crew", crew, "--json", "--out", str(tmp_path / "r"),
+                         "--set", f"hydrodynamics.drag_scale={fit['drag_scale']!r}")
+    assert code == 0, err
+    assert json.loads(out)["mean_surge_velocity"] == pytest.approx(4.4, rel=1e-4)
+    for argv, needle in ((["--target", "measured"], "--target measured takes the boat speed of a --crew"),
+                         (["--target", "4.4", "--order", "S"], "--order seats a --crew"),
+                         (["--target", "quick"], "--target must be a speed in m/s or 'measured'")):
+        code, out, err = run(capsys, "calibrate", m1x, *argv)
+        assert code == 2 and needle in err, err
+    plain = write(tmp_path, "plain.toml", '[[rower]]\nname = "S"\nmass = 80.0\nstature = 1.85\n'
+                                          'peak_force = 550.0\n')
+    code, out, err = run(capsys, "calibrate", m1x, "--crew", plain, "--target", "measured")
+    assert code == 2 and "no rower's EmPower export gives a boat speed" in err, err
