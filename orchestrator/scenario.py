@@ -343,7 +343,59 @@ def _with(data, pairs, path, check_coefficients, setter):
     return data
 
 
+CREW_CURVES = "force_curves"   # a seated crew's measured curves (orchestrator/crew.py), no file key
+
+
 def validate(data, path, check_coefficients=True):
+    """Check and complete a scenario (``data``, in place; ScenarioError naming
+    ``path`` and the key). A scenario with a crew seated in it
+    (crew.crew_scenario) carries the crew's measured curves, CREW_CURVES, a
+    list of (knots, coefficients) numpy arrays, and each seat's weight of
+    curve c, ``curve_c`` in [0, 1]: checked here and set aside while the
+    file's keys are (no file holds them: TOML gives no numpy arrays)."""
+    extras = _crew_extras(data, path)
+    try:
+        return _validate(data, path, check_coefficients)
+    finally:
+        if extras is not None:
+            curves, weights = extras
+            data[CREW_CURVES] = curves
+            for n, w in weights.items():
+                data["seat"][n].update(w)
+
+
+def _crew_extras(data, path):
+    """(curves, {seat: {curve_c: weight}}) taken out of a crew-seated
+    scenario, or None without CREW_CURVES."""
+    if not isinstance(data, dict) or CREW_CURVES not in data:
+        return None
+    curves = data[CREW_CURVES]
+    ok = isinstance(curves, (list, tuple)) and all(
+        isinstance(c, (list, tuple)) and len(c) == 2 and all(isinstance(a, np.ndarray) for a in c)
+        and c[0].ndim == 1 and c[0].size >= 2 and c[1].shape == (4, c[0].size - 1)
+        and bool(np.all(np.isfinite(c[0]))) and bool(np.all(np.isfinite(c[1])))
+        and bool(np.all(np.diff(c[0]) > 0.0)) for c in curves)
+    if not ok:
+        raise ScenarioError(path, CREW_CURVES, "not a key of scenario files: a seated crew's measured "
+                                               "curves, (knots, coefficients) arrays")
+    del data[CREW_CURVES]
+    weights = {}
+    seats = data.get("seat")
+    for n, seat in (seats.items() if isinstance(seats, dict) else ()):
+        if not isinstance(seat, dict):
+            continue
+        for c in range(len(curves)):
+            k = f"curve_{c}"
+            if k in seat:
+                w = seat.pop(k)
+                a = np.asarray(w, dtype=float)
+                if not (a.size and np.all(np.isfinite(a)) and a.min() >= 0.0 and a.max() <= 1.0):
+                    raise ScenarioError(path, f"seat.{n}.{k}", f"a curve's weight lies in [0, 1], got {w}")
+                weights.setdefault(n, {})[k] = w
+    return curves, weights
+
+
+def _validate(data, path, check_coefficients=True):
     if isinstance(data, dict):
         data.setdefault("environment", {})         # an optional table: defaults below
     _check_table(data, SCHEMA, path, "")

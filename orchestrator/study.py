@@ -117,10 +117,15 @@ def _prepare_report():
 
 def check_drive(st, backend):
     """ScenarioError naming the study file's engine.drive when its "water"
-    meets a backend that cannot find the drive time (the FMUs)."""
+    meets a backend that cannot find the drive time (the FMUs), and its crew
+    when the FMUs cannot carry it (a seated crew's per-seat statures, arcs
+    and measured curves are no FMU parameters)."""
     if backend == "fmu" and st["engine"]["drive"] == "water":
         raise ScenarioError(st["path"], "engine.drive", '"water" runs on the batched engine '
                                                         "(--backend batch), not the FMUs")
+    if backend == "fmu" and "crew" in st:
+        raise ScenarioError(st["path"], "crew", "a crew's study runs on the batched engine "
+                                                "(--backend batch), not the FMUs")
 
 
 def check_choices(executor, backend):
@@ -172,6 +177,8 @@ def run_study(study_path, out=None, workers=None, progress=True, executor="pool"
         summary["failures"] = study_analysis.failures(rows)
         summary["fallbacks"] = fallbacks
         summary["drive"] = st["engine"]["drive"]        # which drive time the samples rowed at
+        if "crew" in st:                                 # the crew seated, bow first
+            summary["crew"] = {"file": st["crew"], "order": st["crew_order"]}
         try:
             write_report_from(folder, st, summary, expansions, rows, wall_time=t_report - start)
             end = time.perf_counter()

@@ -17,6 +17,7 @@ from rowsim.components import hull_coefficients
 from rowsim.components.stroke import stroke_period
 
 from . import boat, drive_time, scenario as scenario_mod
+from .errors import UsageError
 from .scenario import Field, ScenarioError, _check_value, shown
 
 OUTPUTS = ("mean_surge_velocity", "energy_ratio")
@@ -24,7 +25,11 @@ OUTPUT_UNITS = {"mean_surge_velocity": "m/s", "energy_ratio": "-"}
 SAMPLERS = ("monte-carlo", "latin-hypercube", "sobol", "halton")
 DISTRIBUTIONS = ("normal", "uniform")
 STUDY_KEYS = {"scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs",
-              "point", "engine"}
+              "point", "engine", "crew", "order"}
+# the scenario keys a seated crew sets per seat (orchestrator/crew.py), so that
+# the boat file's one value moves nothing: the seat's key is the input
+CREW_SET = {"crew.mass": "seat.N.mass", "crew.stature": "the crew file's statures",
+            "technique.fx_max": "seat.N.fx_max"}
 REQUIRED_KEYS = ("scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs")
 INPUT_KEYS = ("name", "key", "distribution", "mean", "std", "unit")
 ENGINE_DEFAULTS = {"steps_per_stroke": 50, "transient_strokes": 12, "chunk": 500, "drive": "measured"}
@@ -115,6 +120,10 @@ def load_study(path):
         sc = scenario_mod.load(st["scenario_path"])
     except ScenarioError as exc:
         raise ScenarioError(path, "scenario", str(exc)) from None
+    if "crew" in st:
+        sc = _seat_crew(st, sc, base, path, need)
+    elif "order" in st:
+        raise ScenarioError(path, "order", "an order seats a crew: give crew = CREW.toml")
     if engine["drive"] == "water":
         need("blade_area" in sc["rigging"], "engine.drive",
              f'"water" needs the scenario\'s blade ({st["scenario"]}: rigging.blade_area and '
@@ -150,6 +159,9 @@ def load_study(path):
         need(isinstance(inp["key"], str) and isinstance(spec, Field) and spec.kind == "float",
              f"{where}.key", f"{shown(inp['key'])} names no numeric scenario value")
         need(inp["key"] not in keys, f"{where}.key", f"{inp['key']} is inputs[{keys.get(inp['key'])}]'s key too")
+        need("crew" not in st or inp["key"] not in CREW_SET, f"{where}.key",
+             f"the crew file sets {inp['key']} seat by seat, so the boat file's value moves "
+             f"nothing: vary {CREW_SET.get(inp['key'])}")
         keys[inp["key"]] = i
         if coefficients:
             need(inp["key"] not in hull_coefficients.RECORD_KEYS + hull_coefficients.OPTIONAL_RECORD_KEYS,
@@ -188,6 +200,36 @@ def load_study(path):
     return st
 
 
+def _seat_crew(st, sc, base, path, need):
+    """The scenario with the study's ``crew`` file (relative to the study)
+    seated in ``order`` (the rowers' names bow first; default the crew
+    file's order), as ``rowsim simulate --crew`` seats it (api.seat_crew):
+    each seat's mass, stature, peak force and curve the crew's, the crew's
+    cadence if it gives one. Adds ``crew_path`` and ``crew_files`` (the crew
+    file and its curve files, which the fingerprint reads) and ``crew_order``
+    (the names seated, bow first) to ``st``."""
+    from . import crew as crew_mod
+    need(isinstance(st["crew"], str) and st["crew"], "crew", "expected a file name")
+    order = st.get("order")
+    need(order is None or (isinstance(order, list) and order and all(isinstance(n, str) for n in order)),
+         "order", "expected the rowers' names, bow first")
+    st["crew_path"] = os.path.join(base, st["crew"])
+    crew = crew_mod.load_crew(st["crew_path"], sc["boat"]["rig"])
+    crew_mod.check_fits(sc, crew, st["scenario_path"])
+    try:
+        idx = crew_mod.parse_order(crew, ",".join(order)) if order else list(range(len(crew.rowers)))
+        crew_mod.check_order(sc, crew, idx, given=order is not None)
+    except UsageError as exc:
+        said = str(exc).removeprefix("--order: ").replace("; give --order", "; give order = [names, bow first]")
+        raise ScenarioError(path, "order", said) from None
+    crew_mod.match_measured_work(crew, sc)
+    st["crew_order"] = [crew.names[i] for i in idx]
+    st["crew_files"] = [st["crew_path"]] + sorted({p for r in crew.rowers if r.curve is not None
+                                                   for p in ([c.path for c in r.oarlock_curves]
+                                                             if r.oarlock_curves else [r.curve.path])})
+    return crew_mod.crew_scenario(sc, crew, idx)
+
+
 def _is_int(v):
     return isinstance(v, int) and not isinstance(v, bool)
 
@@ -199,12 +241,13 @@ def distributions(st):
 
 def fingerprint(st):
     """Hash of everything that determines the samples and their results:
-    the study file's and the scenario file's bytes."""
-    with open(st["path"], "rb") as fh:
-        study_bytes = fh.read()
-    with open(st["scenario_path"], "rb") as fh:
-        scenario_bytes = fh.read()
-    return hashlib.sha256(study_bytes + b"\0" + scenario_bytes).hexdigest()
+    the study file's and the scenario file's bytes, and a crew's (its file
+    and its curve files)."""
+    parts = []
+    for p in [st["path"], st["scenario_path"], *st.get("crew_files", ())]:
+        with open(p, "rb") as fh:
+            parts.append(fh.read())
+    return hashlib.sha256(b"\0".join(parts)).hexdigest()
 
 
 def public(st):

@@ -112,6 +112,9 @@ def write_report(folder, study, summary, expansions, samples_by_output, wall_tim
     lines = [f"# Study {os.path.basename(study['path'])}", "",
              f"Scenario `{study['scenario']}`, sampler {study['sampler']}, {summary['samples']} samples "
              f"(seed {study['seed']}), {summary['failed']} failed; wall time {wall_time:.1f} s.", "",
+             *([f"Crew `{study['crew']}` seated bow to stroke: {', '.join(study['crew_order'])} (each "
+                "seat's mass, stature, peak force and curve the crew file's; an input replaces its "
+                "seat's value).", ""] if study.get("crew") else []),
              DRIVE_TEXT[study.get("engine", {}).get("drive", "measured")], "",
              "| input | key | distribution | mean | std | unit |", "| --- | --- | --- | --- | --- | --- |"]
     for i in inputs:

@@ -238,3 +238,88 @@ def test_powerline_export_starting_inside_a_drive_takes_the_next_whole_one(tmp_p
     c = crew_mod.read_force_curve(write(tmp_path, "export.csv", text))
     assert (c.catch_angle, c.finish_angle) == (pytest.approx(-50.0, abs=0.05), pytest.approx(30.0, abs=0.05))
     assert len(c.knots) == 41                 # one row every 0.02 s over half of the 1.6 s cycle
+
+
+CREW_STUDY = f'''scenario = "{M4}"
+crew = "{CREW}"
+order = ["Dan", "Cal", "Bea", "Ada"]
+sampler = "latin-hypercube"
+samples = 8
+seed = 3
+outputs = ["mean_surge_velocity"]
+orders = [1]
+
+[[inputs]]
+name = "cadence"
+key = "technique.cadence"
+distribution = "normal"
+mean = 36.0
+std = 1.0
+unit = "strokes/min"
+
+[[inputs]]
+name = "stroke_mass"
+key = "seat.4.mass"
+distribution = "normal"
+mean = 88.0
+std = 2.0
+unit = "kg"
+'''
+
+
+def test_a_crews_study_rows_each_sample_as_the_crew_seated_alone(tmp_path):
+    """A study file's crew is seated as simulate --crew seats it; each sample
+    of a chunk equals the seated crew rowing that sample alone (the orbit
+    search's tolerance), curves and per-seat values included."""
+    from rowsim import study_definition, study_evaluation
+    from rowsim.batch import BatchEngine
+    st = study_definition.load_study(write(tmp_path, "s.toml", CREW_STUDY))
+    seated = dict(api.seat_crew(M4, CREW, "Dan,Cal,Bea,Ada"))
+    assert st["crew_order"] == ["Dan", "Cal", "Bea", "Ada"]
+    assert st["scenario_data"]["seat"]["4"] == seated["seat"]["4"]
+    assert len(st["scenario_data"]["force_curves"]) == 2
+    keys = ["technique.cadence", "seat.4.mass"]
+    x = np.array([[35.0, 86.0], [37.0, 90.5], [36.2, 88.0]])
+    engine = dict(st["engine"], centre={"technique.cadence": 36.0, "seat.4.mass": 88.0},
+                  spread={"technique.cadence": 1.0, "seat.4.mass": 2.0})
+    v, eta, failures, _ = study_evaluation.evaluate_chunk(st["scenario_data"], keys, x, engine)
+    assert failures == [None, None, None]
+    for (c, m), vi in zip(x, v):
+        alone = BatchEngine(seated, {"technique.cadence": np.array([c]), "seat.4.mass": np.array([m])},
+                            steps_per_stroke=st["engine"]["steps_per_stroke"]).run().mean_surge_velocity[0]
+        assert abs(vi - alone) <= 1e-6, (c, m, vi, alone)
+    # the crew rows at its own 36 /min at the centre: the lineup's order, batched
+    best = crew_mod.load_crew(CREW, "sweep")
+    ranked = lineups.evaluate_orders(api.load_scenario(M4), best, [[3, 2, 1, 0]])
+    assert abs(v[2] - ranked["mean_surge_velocity"][0]) < 5e-3      # 36.2 /min against 36
+
+
+def test_a_crews_study_end_to_end_and_its_refusals(tmp_path, capsys):
+    path = write(tmp_path, "s.toml", CREW_STUDY)
+    code, out, err = run(capsys, "study", path, "--out", str(tmp_path / "st"), "--json", "--workers", "1")
+    assert code == 0, err
+    assert json.loads(out)["crew"] == {"file": CREW, "order": ["Dan", "Cal", "Bea", "Ada"]}
+    assert "seated bow to stroke: Dan, Cal, Bea, Ada" in (tmp_path / "st" / "report.md").read_text()
+    from rowsim import study_definition
+    before = study_definition.fingerprint(study_definition.load_study(path))
+    copy_ = tmp_path / "crew.toml"
+    shutil.copy(CREW, copy_)
+    for f in ("ada_gate_force.csv", "bea_powerline.csv"):
+        (tmp_path / "crews").mkdir(exist_ok=True)
+        shutil.copy(os.path.join(STUDIES, "crews", f), tmp_path / "crews" / f)
+    moved = write(tmp_path, "s2.toml", CREW_STUDY.replace(CREW, str(copy_)))
+    same = study_definition.fingerprint(study_definition.load_study(moved))
+    (tmp_path / "crews" / "ada_gate_force.csv").write_text(
+        (tmp_path / "crews" / "ada_gate_force.csv").read_text() + "# an edit\n")
+    edited = study_definition.fingerprint(study_definition.load_study(moved))
+    assert before != same != edited         # the study file, then a curve file, differ
+    for old, new, needle in (
+            ('key = "seat.4.mass"', 'key = "crew.mass"', "inputs[1].key: the crew file sets crew.mass seat by seat"),
+            ('order = ["Dan", "Cal", "Bea", "Ada"]', 'order = ["Dan", "Cal", "Bea", "Zoe"]', "order: no rower 'Zoe'"),
+            ('order = ["Dan", "Cal", "Bea", "Ada"]', 'order = ["Ada", "Cal", "Bea", "Dan"]', "order: Ada rows port only, seat 1 is starboard"),
+            (f'crew = "{CREW}"\n', "", "order: an order seats a crew")):
+        bad = write(tmp_path, "bad.toml", CREW_STUDY.replace(old, new))
+        code, out, err = run(capsys, "study", bad, "--out", str(tmp_path / "no"))
+        assert code == 2 and needle in err and not (tmp_path / "no").exists(), err
+    code, out, err = run(capsys, "study", path, "--out", str(tmp_path / "no"), "--backend", "fmu")
+    assert code == 2 and "crew: a crew's study runs on the batched engine" in err, err
