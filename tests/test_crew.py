@@ -323,3 +323,14 @@ def test_a_crews_study_end_to_end_and_its_refusals(tmp_path, capsys):
         assert code == 2 and needle in err and not (tmp_path / "no").exists(), err
     code, out, err = run(capsys, "study", path, "--out", str(tmp_path / "no"), "--backend", "fmu")
     assert code == 2 and "crew: a crew's study runs on the batched engine" in err, err
+
+
+def test_the_shipped_crew_study_seats_the_example_crew_at_its_own_values():
+    """studies/m4_crew_study.toml: each input's mean is the seated crew's own value."""
+    from rowsim import study_definition
+    st = study_definition.load_study(os.path.join(STUDIES, "m4_crew_study.toml"))
+    seated = st["scenario_data"]
+    own = {"technique.cadence": seated["technique"]["cadence"], "seat.4.mass": seated["seat"]["4"]["mass"],
+           "seat.1.fx_max": seated["seat"]["1"]["fx_max"]}
+    assert {i["key"]: i["mean"] for i in st["inputs"]} == own
+    assert st["crew_order"] == ["Dan", "Cal", "Bea", "Ada"]
