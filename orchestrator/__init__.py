@@ -35,7 +35,8 @@ _EXPORTS = {
     "load_scenario": "api", "simulate": "api", "run_study": "api", "run_race": "api",
     "validate": "api", "posture": "api",
     "Scenario": "api", "SimulationResult": "api", "StudyResult": "api",
-    "load_crew": "api", "simulate_crew": "api", "lineup": "api", "describe_force_curve": "crew",
+    "load_crew": "api", "simulate_crew": "api", "seat_crew": "api", "lineup": "api",
+    "describe_force_curve": "crew",
     "Expansion": "pce", "RowsimError": "errors",
 }
 __all__ = sorted(_EXPORTS) + ["paths"]
