@@ -488,9 +488,7 @@ def measured_cadence(rowers, path):
     at the rate of the piece whose speed the export measured. ScenarioError
     naming ``cadence`` if no export gives a rate, or if the exports' rates
     differ by more than RATE_SPREAD (then they are not one piece)."""
-    rates = {r.name: r.curve.measured["stroke_rate"] for r in rowers
-             if r.curve is not None and r.curve.measured is not None
-             and r.curve.measured.get("stroke_rate") is not None}
+    rates = _exports_say(rowers, "stroke_rate")
     if not rates:
         raise ScenarioError(path, "cadence", "\"measured\" takes the rate from the rowers' EmPower exports, "
                                              "and none gives a stroke rate; give the cadence in strokes/min")
@@ -500,6 +498,13 @@ def measured_cadence(rowers, path):
                                              f"{rates[lo]:.1f} /min, {hi} {rates[hi]:.1f} /min); "
                                              "give the cadence in strokes/min")
     return float(np.mean(list(rates.values())))
+
+
+def _exports_say(rowers, key):
+    """{rower name: value} of ``key`` in the rowers' EmPower exports' word on
+    their strokes (ForceCurve.measured), for the rowers whose export gives it."""
+    return {r.name: r.curve.measured[key] for r in rowers
+            if r.curve is not None and r.curve.measured is not None and r.curve.measured.get(key) is not None}
 
 
 def mean_of_oarlocks(curves):
@@ -518,18 +523,18 @@ def mean_of_oarlocks(curves):
     force[0] = force[-1] = 0.0
     peak = float(np.max(force))
     measured = None
-    if a.measured is not None and b.measured is not None:
+    said = [c.measured for c in curves if c.measured is not None]     # the EmPower exports among them
+    if said:
         def mean(k):
-            xs = [c.measured[k] for c in curves if c.measured.get(k) is not None]
+            xs = [m[k] for m in said if m.get(k) is not None]
             return float(np.mean(xs)) if xs else None
         numbers = ("stroke_rate", "boat_speed", "work", "oar_length", "inboard", "work_fullness",
                    "profile_fullness")
-        measured = {"strokes": min(a.measured["strokes"], b.measured["strokes"]),
-                    "interval": a.measured["interval"],
-                    **{k: mean(k) for k in numbers if k in a.measured or k in b.measured},
-                    "speed_source": a.measured["speed_source"] or b.measured["speed_source"],
+        measured = {"strokes": min(m["strokes"] for m in said), "interval": said[0]["interval"],
+                    **{k: mean(k) for k in numbers if any(k in m for m in said)},
+                    "speed_source": next((m["speed_source"] for m in said if m["speed_source"]), None),
                     "oarlock_side": None,
-                    "oarlocks": [{**c.measured, "file": c.path, "peak": c.peak} for c in curves]}
+                    "oarlocks": [{**(c.measured or {}), "file": c.path, "peak": c.peak} for c in curves]}
     return ForceCurve(f"{a.path} + {b.path}", 0.5 * (a.catch_angle + b.catch_angle),
                       0.5 * (a.finish_angle + b.finish_angle), peak, u, force / peak,
                       measured=measured, rig=a.rig)
@@ -546,9 +551,7 @@ def measured_speed(crew, path=None):
     ScenarioError naming the crew file if none gives one, or if they differ
     by more than SPEED_SPREAD of their mean (then they are not one piece)."""
     path = path or crew.path
-    speeds = {r.name: r.curve.measured["boat_speed"] for r in crew.rowers
-              if r.curve is not None and r.curve.measured is not None
-              and r.curve.measured.get("boat_speed") is not None}
+    speeds = _exports_say(crew.rowers, "boat_speed")
     if not speeds:
         raise ScenarioError(path, None, "no rower's EmPower export gives a boat speed to calibrate to")
     mean = float(np.mean(list(speeds.values())))
