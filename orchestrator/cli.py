@@ -405,15 +405,17 @@ def cmd_simulate_crew(args, api):
                               "\n".join(heading))
 
 
-def _oarlock_settings(measured, rigging):
+def _oarlock_settings(measured, rigging=None):
     """"; the port oarlock, oar 3.74 m, inboard 1.15 m (...)" of an EmPower
-    export's oarlock settings, with the boat file's rigging where it differs
-    by more than half a centimetre (the simulation rows the boat file's)."""
+    export's oarlock settings, with the boat file's ``rigging`` where given
+    and where it differs by more than half a centimetre (the simulation rows
+    the boat file's)."""
     said = [f"the {measured['oarlock_side']} oarlock"] if measured.get("oarlock_side") else []
     oar, inboard = measured.get("oar_length"), measured.get("inboard")
     if oar is not None:
         said.append(f"oar {oar:.2f} m, inboard {inboard:.2f} m")
-        if abs(oar - rigging["oar_length"]) > 0.005 or abs(inboard - rigging["inboard"]) > 0.005:
+        if rigging is not None and (abs(oar - rigging["oar_length"]) > 0.005
+                                    or abs(inboard - rigging["inboard"]) > 0.005):
             said[-1] += (f" (rowed here on the boat file's {rigging['oar_length']:.2f} / "
                          f"{rigging['inboard']:.2f} m)")
     return "; " + ", ".join(said) if said else ""
@@ -624,11 +626,8 @@ def cmd_force_curve(args):
         print(f"{d['file']}: {d['layout']} curve, {d['samples']} samples over the drive from "
               f"{d['catch_angle']:g} to {d['finish_angle']:g} deg, peak {d['peak']:.1f} N")
         return 0
-    said = [f"the {d['oarlock_side']} oarlock"] if d["oarlock_side"] else []
-    if d["oar_length"] is not None:
-        said.append(f"oar {d['oar_length']:.2f} m, inboard {d['inboard']:.2f} m")
     print(f"{d['file']}: EmPower export ({args.rig}: strokes with a peak above {d['threshold']:g} N)"
-          + (f"; {', '.join(said)}" if said else ""))
+          + _oarlock_settings(d))
     print(f"{'interval':>8} {'strokes':>7} {'rate':>5} {'boat m/s':>8} {'catch':>6} {'slip':>5} "
           f"{'finish':>6} {'wash':>5} {'peak N':>7} {'at deg':>6} {'work J':>7}")
 
