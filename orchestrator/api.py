@@ -33,6 +33,7 @@ strokes (model.md section 6); its metrics are attributes, with SI units in
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import os
 import shutil
@@ -481,12 +482,23 @@ def load_crew(path, scenario):
     c = crew_mod.match_measured_work(crew_mod.load_crew(path, sc["boat"]["rig"]), sc)
     crew_mod.check_fits(sc, c, sc.path)
     seats = len(sc["seat"])
+
+    def builds(crew, i):
+        build_boat(Scenario(crew_mod.crew_scenario(sc, crew, [i] * seats), sc.path))
+
     for i, r in enumerate(c.rowers):
         try:
-            build_boat(Scenario(crew_mod.crew_scenario(sc, c, [i] * seats), sc.path))
+            builds(c, i)
         except ScenarioError as exc:
-            raise ScenarioError(c.path, f"rower[{i + 1}]", f"{r.name} in {os.path.basename(sc.path)}: "
-                                                           f"{exc.message}") from None
+            key, what = f"rower[{i + 1}]", r.name
+            if c.cadence is not None:        # the crew's rate rather than the rower, if the boat's suits
+                try:
+                    builds(dataclasses.replace(c, cadence=None), i)
+                    key, what = "cadence", f"{c.cadence:g} /min"
+                except ScenarioError:
+                    pass
+            raise ScenarioError(c.path, key, f"{what} in {os.path.basename(sc.path)}: "
+                                             f"{exc.message}") from None
     return c
 
 

@@ -17,6 +17,12 @@ import math
 from . import boat as boat_mod, metrics, orbit
 
 MAX_TARGET = 15.0       # m/s, above any rowing boat's mean speed
+# m/s, below which a target is no rowing (a paddling crew makes 2-3 m/s): the
+# drag factor it asks is beyond any hull's and every run of the search slow
+MIN_TARGET = 1.0
+# the drag factors the search may try: a factor beyond them fits no boat
+# (the shipped files' lie between 0.77 and 2.1), and the search stops there
+SCALE_RANGE = (1e-2, 1e2)
 
 
 def orbit_speed(sc):
@@ -30,7 +36,8 @@ def orbit_speed(sc):
 def calibrate_drag(scenario, target_speed, tolerance=1e-4, max_iterations=8, report=None, speed=None):
     """drag_scale giving V_X = target_speed (m/s) to ``tolerance`` of it;
     returns (scale, V_X, history [(scale, V_X), ...], converged). speed:
-    a callable giving a scenario dict's V_X (default ``orbit_speed``)."""
+    a callable giving a scenario dict's V_X (default ``orbit_speed``). The
+    search stops, not converged, at a next factor outside SCALE_RANGE."""
     speed = speed or orbit_speed
     sc = copy.deepcopy(scenario)
     scale = sc["hydrodynamics"]["drag_scale"]
@@ -50,4 +57,6 @@ def calibrate_drag(scenario, target_speed, tolerance=1e-4, max_iterations=8, rep
             if s1 != s0 and v1 != v0 and v0 > 0 and v1 > 0:
                 e = min(max(-math.log(s1 / s0) / math.log(v1 / v0), 1.0), 6.0)
         scale = scale * (v / target_speed) ** e
+        if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:
+            break                      # no boat's factor: not converged
     return scale, v, history, False

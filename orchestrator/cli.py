@@ -44,7 +44,7 @@ import time
 import numpy as np
 
 from . import drive_time, output, scenario
-from .errors import RowsimError, UsageError
+from .errors import RowsimError, ScenarioError, UsageError
 
 
 class Terminated(KeyboardInterrupt):
@@ -374,11 +374,13 @@ def cmd_simulate(args):
 
 
 def cmd_simulate_crew(args, api):
+    from . import crew as crew_mod
     if args.engine == "cosim":
         raise UsageError("--crew runs on --engine reference or batch, not cosim")
     sc = api.Scenario(scenario.with_overrides(scenario.load(args.scenario), args.set,
                                               args.scenario), args.scenario)
     crew = api.load_crew(args.crew, sc)
+    crew_mod.check_overrides(args.set, crew)
     tty = sys.stderr.isatty()
     wall = time.perf_counter()
     result = api.simulate_crew(sc, crew, args.order, args.engine,
@@ -438,7 +440,7 @@ def _report_simulation(result, wall, as_json, out, heading=None):
 
 
 def cmd_race(args):
-    from . import api
+    from . import api, crew as crew_mod
     if args.step is not None and args.engine != "cosim":
         raise UsageError("--step needs --engine cosim")
     if args.order is not None and not args.crew:
@@ -453,6 +455,8 @@ def cmd_race(args):
                                               args.scenario), args.scenario)
     wall = time.perf_counter()
     crew = api.load_crew(args.crew, sc) if args.crew else None
+    if crew is not None:
+        crew_mod.check_overrides(args.set, crew)
     tty = sys.stderr.isatty()
     result = api.run_race(sc, args.plan, engine=args.engine, step=args.step,
                           progress=_race_progress(tty), crew=crew, order=args.order,
@@ -470,7 +474,7 @@ def cmd_race(args):
 
 
 def cmd_lineup(args):
-    from . import api
+    from . import api, crew as crew_mod
     if args.top < 1:
         raise UsageError(f"--top must be at least 1, got {args.top}")
     if args.workers is not None and args.workers < 1:
@@ -478,6 +482,7 @@ def cmd_lineup(args):
     sc = api.Scenario(scenario.with_overrides(scenario.load(args.scenario), args.set,
                                               args.scenario), args.scenario)
     crew = api.load_crew(args.crew, sc)
+    crew_mod.check_overrides(args.set, crew)
     tty = sys.stderr.isatty()
     start = time.perf_counter()
 
@@ -671,7 +676,7 @@ def cmd_posture(args):
 
 def cmd_calibrate(args):
     from . import api, crew as crew_mod
-    from .calibrate import MAX_TARGET, calibrate_drag
+    from .calibrate import MAX_TARGET, MIN_TARGET, calibrate_drag
     if args.order and not args.crew:
         raise UsageError("--order seats a --crew")
     measured = args.target.strip().lower() == "measured"
@@ -682,16 +687,21 @@ def cmd_calibrate(args):
             target = float(args.target)
         except ValueError:
             raise UsageError(f"--target must be a speed in m/s or 'measured', got {args.target!r}") from None
-        if not (0.0 < target <= MAX_TARGET):
-            raise UsageError(f"--target must be a speed above 0 and at most {MAX_TARGET:g} m/s, "
+        if not (MIN_TARGET <= target <= MAX_TARGET):
+            raise UsageError(f"--target must be a speed from {MIN_TARGET:g} to {MAX_TARGET:g} m/s, "
                              f"got {target:g}")
     b = load_boat(args.scenario, args.set)
     data, extra = b.scenario, {}
     if args.crew:
         crew = api.load_crew(args.crew, api.Scenario(data, args.scenario))
+        crew_mod.check_overrides(args.set, crew)
         data = dict(api.seat_crew(api.Scenario(data, args.scenario), crew, args.order))
         if measured:
             target = crew_mod.measured_speed(crew)
+            if not MIN_TARGET <= target <= MAX_TARGET:
+                raise ScenarioError(crew.path, "rower", f"the exports' boat speed, {target:.6g} m/s, is "
+                                                        f"no speed to calibrate to ({MIN_TARGET:g} to "
+                                                        f"{MAX_TARGET:g} m/s)")
         extra = {"crew": crew.name, "cadence": float(data["technique"]["cadence"]),
                  "cadence_source": crew.cadence_source or "boat file"}
     speed = None

@@ -412,8 +412,9 @@ def load_crew(path, rig="sweep"):
             if k not in r:
                 raise ScenarioError(path, f"{key}.{k}", "missing key")
         nm = r["name"]
-        if not isinstance(nm, str) or not nm.strip() or "," in nm:
-            raise ScenarioError(path, f"{key}.name", f"expected a name without commas, got {shown(nm)}")
+        if not isinstance(nm, str) or not nm.strip() or "," in nm or nm != nm.strip():
+            raise ScenarioError(path, f"{key}.name", "expected a name (a string without commas or spaces "
+                                                     f"around it, as --order gives it), got {shown(nm)}")
         if nm in seen:
             raise ScenarioError(path, f"{key}.name", f"duplicate name {shown(nm)} (also rower[{seen[nm]}])")
         seen[nm] = i
@@ -500,11 +501,38 @@ def measured_cadence(rowers, path):
     return float(np.mean(list(rates.values())))
 
 
+# per-seat keys a seated crew sets for every seat (rower_values), and the boat
+# file's keys they replace, whose value then moves nothing
+SEAT_KEYS = ("mass", "fx_max", "stature", "catch_angle", "finish_angle")
+REPLACED = ("crew.mass", "crew.stature", "technique.fx_max")
+
+
+def check_overrides(overrides, crew):
+    """UsageError for a ``--set KEY=VALUE`` (texts) that the seated ``crew``
+    would silently undo: a seat's mass, peak force, stature or arc, the boat
+    file's crew.mass, crew.stature or technique.fx_max, and technique.cadence
+    where the crew file gives its cadence. The crew file is where those are
+    set."""
+    for text in overrides or ():
+        key = text.split("=", 1)[0].strip()
+        parts = key.split(".")
+        seat = len(parts) == 3 and parts[0] == "seat" and parts[2] in SEAT_KEYS
+        cadence = key == "technique.cadence" and crew.cadence is not None
+        if seat or key in REPLACED or cadence:
+            raise UsageError(f"--set {key}: the crew file {crew.path} sets it for every seat"
+                             + (" (its cadence)" if cadence else "") + "; change it there")
+
+
 def _exports_say(rowers, key):
     """{rower name: value} of ``key`` in the rowers' EmPower exports' word on
-    their strokes (ForceCurve.measured), for the rowers whose export gives it."""
-    return {r.name: r.curve.measured[key] for r in rowers
-            if r.curve is not None and r.curve.measured is not None and r.curve.measured.get(key) is not None}
+    their strokes (ForceCurve.measured), for every export that gives it: a
+    sculler's two oarlocks each ("NAME (file)")."""
+    said = {}
+    for r in rowers:
+        for c in r.oarlock_curves or (r.curve,):
+            if c is not None and c.measured is not None and c.measured.get(key) is not None:
+                said[f"{r.name} ({os.path.basename(c.path)})" if r.oarlock_curves else r.name] = c.measured[key]
+    return said
 
 
 def mean_of_oarlocks(curves):
@@ -516,7 +544,8 @@ def mean_of_oarlocks(curves):
     the union of their samples, through each one's spline), its peak that
     mean's largest sample. What one side pulls more than the other (it yaws
     a real single) is left out. ``measured``, where the exports say: the
-    mean of the two (the fewer strokes), with "oarlocks", each one's."""
+    mean of the two (the fewer strokes; the oar length and inboard only where
+    the two oarlocks' settings agree), with "oarlocks", each one's."""
     a, b = curves
     u = np.union1d(np.asarray(a.knots, float), np.asarray(b.knots, float))
     force = 0.5 * sum(c.peak * splines.evaluate(c.spline[1], c.spline[0], u) for c in curves)
@@ -528,10 +557,13 @@ def mean_of_oarlocks(curves):
         def mean(k):
             xs = [m[k] for m in said if m.get(k) is not None]
             return float(np.mean(xs)) if xs else None
-        numbers = ("stroke_rate", "boat_speed", "work", "oar_length", "inboard", "work_fullness",
-                   "profile_fullness")
+        def same(k):              # a setting both oarlocks give alike (to 5 mm), else None
+            xs = [m.get(k) for m in said]
+            return xs[0] if None not in xs and max(xs) - min(xs) <= 0.005 else None
+        numbers = ("stroke_rate", "boat_speed", "work", "work_fullness", "profile_fullness")
         measured = {"strokes": min(m["strokes"] for m in said), "interval": said[0]["interval"],
                     **{k: mean(k) for k in numbers if any(k in m for m in said)},
+                    "oar_length": same("oar_length"), "inboard": same("inboard"),
                     "speed_source": next((m["speed_source"] for m in said if m["speed_source"]), None),
                     "oarlock_side": None,
                     "oarlocks": [{**(c.measured or {}), "file": c.path, "peak": c.peak} for c in curves]}
@@ -553,12 +585,13 @@ def measured_speed(crew, path=None):
     path = path or crew.path
     speeds = _exports_say(crew.rowers, "boat_speed")
     if not speeds:
-        raise ScenarioError(path, None, "no rower's EmPower export gives a boat speed to calibrate to")
+        raise ScenarioError(path, "rower", "no rower's EmPower export (force_curve) gives a boat speed "
+                                           "to calibrate to")
     mean = float(np.mean(list(speeds.values())))
     lo, hi = min(speeds, key=speeds.get), max(speeds, key=speeds.get)
     if speeds[hi] - speeds[lo] > SPEED_SPREAD * mean:
-        raise ScenarioError(path, None, f"the exports are not one piece: boat speeds {lo} "
-                                        f"{speeds[lo]:.2f} m/s, {hi} {speeds[hi]:.2f} m/s")
+        raise ScenarioError(path, "rower", f"the exports are not one piece: boat speeds {lo} "
+                                           f"{speeds[lo]:.2f} m/s, {hi} {speeds[hi]:.2f} m/s")
     return mean
 
 

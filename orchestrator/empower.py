@@ -74,6 +74,10 @@ COLUMNS = {
     "peak_angle": (("max force angle", "force max angle"), True),
 }
 ANGLES = ("catch", "slip", "finish", "wash", "peak_angle")
+# the largest value of each that a rowing boat gives (strokes/min, m/s, J a
+# stroke at one oarlock): far above any crew's (eights race at 40-44 /min and
+# 6.3 m/s; an oarlock's work is about 500-1100 J), so that a corrupt number is
+# taken as not measured
 # what else a stroke's row may tell, read where it is a number and never needed:
 # role: (header names, the unit LiNK writes)
 MEASURED = {
@@ -82,6 +86,7 @@ MEASURED = {
     "speed_impeller": (("speed (imp)", "imp speed"), "m/s"),
     "work": (("work",), "joules"),
 }
+MEASURED_CEILING = {"stroke_rate": 120.0, "speed_gps": 15.0, "speed_impeller": 15.0, "work": 1e5}
 
 
 @dataclass
@@ -255,7 +260,8 @@ def stroke_profile(lines, path, rig, interval=None):
                 x = float(cells[c]) if c < len(cells) else math.nan
             except ValueError:
                 x = math.nan
-            v[role] = x if math.isfinite(x) and x > 0.0 else None     # "---", or 0 without an impeller
+            # "---", 0 without an impeller, or no value a boat gives: not measured
+            v[role] = x if math.isfinite(x) and 0.0 < x <= MEASURED_CEILING[role] else None
         kept.append(v)
     where = f"interval {interval:g}" if interval is not None else "the export"
     if not logged:
@@ -284,6 +290,7 @@ def stroke_profile(lines, path, rig, interval=None):
 
 
 MAX_INTERVALS = 100        # the intervals ``intervals`` describes (a session of pieces has a few dozen)
+MAX_INTERVAL = 100_000     # the largest interval number a crew file's ``interval`` takes
 
 
 def intervals(lines, path, rig):
@@ -301,18 +308,23 @@ def intervals(lines, path, rig):
     if "interval" not in names:
         return whole, 0
     c = names.index("interval")
-    seen = []
-    for _, cells in lines[k + 2:]:
+    rows, odd = {}, set()        # the rows of each interval a crew file can pick; other values
+    for row in lines[k + 2:]:
+        cells = row[1]
         if len(cells) <= c or not any(x.strip() for x in cells):
             break                          # the table has ended
-        try:
-            i = float(cells[c])
-        except ValueError:
-            continue                       # stroke_profile names a bad row when asked for it
-        if math.isfinite(i) and i not in seen:
-            seen.append(int(i) if i == int(i) else i)
-    return ([(i, _profile_or_reason(lines, path, rig, i)) for i in seen[:MAX_INTERVALS]] + whole,
-            max(0, len(seen) - MAX_INTERVALS))
+        text = cells[c].strip()
+        if text.isdigit() and 1 <= int(text) <= MAX_INTERVAL:
+            rows.setdefault(int(text), []).append(row)
+        elif text not in ("", "---"):
+            odd.add(text)
+    head = lines[:k + 2]
+    described = [(i, _profile_or_reason(head + rs, path, rig, i)) for i, rs in list(rows.items())[:MAX_INTERVALS]]
+    if odd:
+        described.append((None, f"{len(odd)} other Interval values ({', '.join(sorted(odd)[:3])}"
+                                f"{', ...' if len(odd) > 3 else ''}): a crew file's interval is 1, 2, ... "
+                                f"{MAX_INTERVAL}"))
+    return described + whole, max(0, len(rows) - MAX_INTERVALS)
 
 
 def _profile_or_reason(lines, path, rig, interval):

@@ -208,21 +208,22 @@ def _seat_crew(st, sc, base, path, need):
     cadence if it gives one. Adds ``crew_path`` and ``crew_files`` (the crew
     file and its curve files, which the fingerprint reads) and ``crew_order``
     (the names seated, bow first) to ``st``."""
-    from . import crew as crew_mod
+    from . import api, crew as crew_mod
     need(isinstance(st["crew"], str) and st["crew"], "crew", "expected a file name")
     order = st.get("order")
-    need(order is None or (isinstance(order, list) and order and all(isinstance(n, str) for n in order)),
-         "order", "expected the rowers' names, bow first")
+    need(order is None or (isinstance(order, list) and order
+                           and all(isinstance(n, str) and "," not in n for n in order)),
+         "order", "expected the rowers' names, bow first, one a string")
     st["crew_path"] = os.path.join(base, st["crew"])
-    crew = crew_mod.load_crew(st["crew_path"], sc["boat"]["rig"])
-    crew_mod.check_fits(sc, crew, st["scenario_path"])
+    # checked as simulate --crew checks it: one rower a seat, the sides, each
+    # rower's reach at their arc and the crew's cadence in this boat
+    crew = api.load_crew(st["crew_path"], api.Scenario(sc, st["scenario_path"]))
     try:
         idx = crew_mod.parse_order(crew, ",".join(order)) if order else list(range(len(crew.rowers)))
         crew_mod.check_order(sc, crew, idx, given=order is not None)
     except UsageError as exc:
         said = str(exc).removeprefix("--order: ").replace("; give --order", "; give order = [names, bow first]")
         raise ScenarioError(path, "order", said) from None
-    crew_mod.match_measured_work(crew, sc)
     st["crew_order"] = [crew.names[i] for i in idx]
     st["crew_files"] = [st["crew_path"]] + sorted({p for r in crew.rowers if r.curve is not None
                                                    for p in ([c.path for c in r.oarlock_curves]

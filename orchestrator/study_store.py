@@ -60,8 +60,9 @@ class Store:
         if row is not None and row[0] != fingerprint:
             self.close()
             raise ScenarioError(study_path, None,
-                                f"{folder} holds results of a different study (the study or "
-                                "scenario file changed since); use another --out")
+                                f"{folder} holds results of a different study (the study file, "
+                                "its scenario or its crew and curve files changed since); use "
+                                "another --out")
 
     @classmethod
     def open(cls, folder):

@@ -334,3 +334,16 @@ def test_the_shipped_crew_study_seats_the_example_crew_at_its_own_values():
            "seat.1.fx_max": seated["seat"]["1"]["fx_max"]}
     assert {i["key"]: i["mean"] for i in st["inputs"]} == own
     assert st["crew_order"] == ["Dan", "Cal", "Bea", "Ada"]
+
+
+def test_a_crews_study_checks_the_crew_as_simulate_does(tmp_path, capsys):
+    """A crew study refuses, before its folder, a rower who cannot reach in
+    this boat and an order entry with a comma (which would name two rowers)."""
+    short = tmp_path / "crew.toml"
+    short.write_text(open(CREW).read().replace("stature = 1.90 ", "stature = 1.70 ")
+                     .replace('"crews/', f'"{os.path.join(STUDIES, "crews")}/'))
+    for study, needle in ((CREW_STUDY.replace(CREW, str(short)), "crew.toml: rower[4]: Dan in m4_race.toml"),
+                          (CREW_STUDY.replace('["Dan", "Cal", "Bea", "Ada"]', '["Dan,Cal", "Bea", "Ada"]'),
+                           "order: expected the rowers' names")):
+        code, out, err = run(capsys, "study", write(tmp_path, "s.toml", study), "--out", str(tmp_path / "no"))
+        assert code == 2 and needle in err and not (tmp_path / "no").exists(), err

@@ -397,4 +397,49 @@ def test_calibrate_fits_the_boats_drag_to_the_speed_the_exports_measured(tmp_pat
     plain = write(tmp_path, "plain.toml", '[[rower]]\nname = "S"\nmass = 80.0\nstature = 1.85\n'
                                           'peak_force = 550.0\n')
     code, out, err = run(capsys, "calibrate", m1x, "--crew", plain, "--target", "measured")
-    assert code == 2 and "no rower's EmPower export gives a boat speed" in err, err
+    assert code == 2 and "plain.toml: rower: no rower's EmPower export (force_curve) gives a boat speed" in err, err
+
+
+def test_the_crew_features_refusals_name_the_key_that_is_wrong(tmp_path, capsys):
+    """The second audit's cases: a sculler's two exports of two pieces, a crew
+    cadence the boat cannot row, a --set the seated crew would undo, a name
+    --order cannot give, implausible export values, odd interval numbers, two
+    oarlocks set up differently, and a measured speed no boat rows."""
+    def export_at(rate, speed="4.4", oar="374", extra=""):
+        header = HEADER.replace("Interval,Stroke Rate,", "Interval,Speed (GPS),Stroke Rate,").replace(
+            "(Interval),(SPM),", "(Interval),(M/S),(SPM),")
+        head = export([]).replace(HEADER, header).replace(
+            "Name:,test", f"Name:,test,,,,,,,Oar Length:,{oar}\nType:,x,,,,,,,Inboard Length:,88\n")
+        return head + "".join(f"{extra or 1},{speed},{rate},{k},500,-62,5,40,12,600,900,{p},-15\n"
+                              for k, p in enumerate((590, 600, 610, 600, 605), start=1))
+
+    def sculler(files, cadence='"measured"', name="S"):
+        return write(tmp_path, "crew.toml", f'cadence = {cadence}\n[[rower]]\nname = "{name}"\nmass = 80.0\n'
+                                            f"stature = 1.85\nforce_curve = {json.dumps(files)}\n")
+
+    m1x = os.path.join(STUDIES, "boats", "m1x.toml")
+    write(tmp_path, "a.csv", export_at(30))
+    write(tmp_path, "b.csv", export_at(32.5))
+    with pytest.raises(crew_mod.ScenarioError, match=r"cadence: .*not one piece \(S \(a\.csv\) 30\.0 /min, "
+                                                     r"S \(b\.csv\) 32\.5 /min\)"):
+        crew_mod.load_crew(sculler(["a.csv", "b.csv"]), "scull")
+    code, out, err = run(capsys, "simulate", m1x, "--crew", sculler("a.csv", "120.0"), "--json")
+    assert code == 2 and "crew.toml: cadence: 120 /min in m1x.toml" in err, err
+    code, out, err = run(capsys, "simulate", m1x, "--crew", sculler("a.csv"), "--json", "--set", "seat.1.mass=70")
+    assert code == 2 and "--set seat.1.mass: the crew file" in err, err
+    with pytest.raises(crew_mod.ScenarioError, match=r"rower\[1\]\.name: expected a name"):
+        crew_mod.load_crew(sculler("a.csv", name="S "), "scull")
+    write(tmp_path, "c.csv", export_at(500, speed="1e300"))
+    m = crew_mod.read_force_curve(str(tmp_path / "c.csv"), "scull").measured
+    assert m["stroke_rate"] is None and m["boat_speed"] is None          # no boat's values: not measured
+    write(tmp_path, "d.csv", export_at(30, oar="288"))
+    pair = crew_mod.load_crew(sculler(["a.csv", "d.csv"]), "scull").rowers[0].curve.measured
+    assert pair["oar_length"] is None and [o["oar_length"] for o in pair["oarlocks"]] == [3.74, 2.88]
+    write(tmp_path, "odd.csv", export_at(30, extra="2.5") + export_at(30).split("(Degrees)\n", 1)[1]
+          .split("\n", 1)[1])
+    d = crew_mod.describe_force_curve(str(tmp_path / "odd.csv"), "scull")
+    assert [r["interval"] for r in d["intervals"]][-2:] == [None, None]
+    assert "1 other Interval values (2.5): a crew file's interval is 1, 2, ..." in d["intervals"][-2]["refused"]
+    write(tmp_path, "slow.csv", export_at(30, speed="0.5"))
+    code, out, err = run(capsys, "calibrate", m1x, "--crew", sculler("slow.csv"), "--target", "measured")
+    assert code == 2 and "crew.toml: rower: the exports' boat speed, 0.5 m/s, is no speed" in err, err
