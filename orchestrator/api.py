@@ -33,7 +33,6 @@ strokes (model.md section 6); its metrics are attributes, with SI units in
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import os
 import shutil
@@ -141,16 +140,7 @@ def build_boat(scenario: Scenario):
     stroke (ScenarioError on ``technique`` otherwise).
     """
     from . import boat as boat_mod
-    try:
-        b = boat_mod.build(copy.deepcopy(dict(scenario)))
-    except NUMERICAL_ERRORS as exc:   # values the schema accepts but no unit can be built from
-        raise ScenarioError(scenario.path, None, f"the boat's units cannot be built from these "
-                                                 f"values ({type(exc).__name__}: {exc})") from None
-    try:
-        b.rowers.check_reach()
-    except ValueError as exc:
-        raise ScenarioError(scenario.path, "technique", str(exc)) from None
-    return b
+    return boat_mod.build_checked(scenario, scenario.path)
 
 
 @dataclass
@@ -479,27 +469,7 @@ def load_crew(path, scenario):
     the crew (or force-curve) file and the key or line."""
     from . import crew as crew_mod
     sc = _as_scenario(scenario, {})
-    c = crew_mod.match_measured_work(crew_mod.load_crew(path, sc["boat"]["rig"]), sc)
-    crew_mod.check_fits(sc, c, sc.path)
-    seats = len(sc["seat"])
-
-    def builds(crew, i):
-        build_boat(Scenario(crew_mod.crew_scenario(sc, crew, [i] * seats), sc.path))
-
-    for i, r in enumerate(c.rowers):
-        try:
-            builds(c, i)
-        except ScenarioError as exc:
-            key, what = f"rower[{i + 1}]", r.name
-            if c.cadence is not None:        # the crew's rate rather than the rower, if the boat's suits
-                try:
-                    builds(dataclasses.replace(c, cadence=None), i)
-                    key, what = "cadence", f"{c.cadence:g} /min"
-                except ScenarioError:
-                    pass
-            raise ScenarioError(c.path, key, f"{what} in {os.path.basename(sc.path)}: "
-                                             f"{exc.message}") from None
-    return c
+    return crew_mod.load_checked(path, sc, sc.path)
 
 
 def _crew_args(scenario, crew):

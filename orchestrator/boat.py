@@ -20,7 +20,7 @@ from rowsim.components.oars import Oars
 from rowsim.components.rowers import Rowers
 
 from . import scenario
-from .errors import ScenarioError
+from .errors import NUMERICAL_ERRORS, ScenarioError
 
 
 @dataclass
@@ -78,3 +78,21 @@ def table_refusal(data, file, cadence):
     """What is said of a cadence (its text, /min) outside the table of ``file``."""
     return (f"cadence {cadence} /min outside the cadences tabulated in {os.path.basename(file)} "
             f"({min(data['cadences']):g}..{max(data['cadences']):g} /min)")
+
+
+def build_checked(data, path):
+    """``build`` of a validated scenario dict (a copy of it), with every
+    rower's reach of the oar handle through the whole stroke checked;
+    ScenarioError naming ``path`` (and ``technique`` for the reach) where the
+    units cannot be built from these values."""
+    import copy
+    try:
+        b = build(copy.deepcopy(dict(data)))
+    except NUMERICAL_ERRORS as exc:   # values the schema accepts but no unit can be built from
+        raise ScenarioError(path, None, f"the boat's units cannot be built from these "
+                                        f"values ({type(exc).__name__}: {exc})") from None
+    try:
+        b.rowers.check_reach()
+    except ValueError as exc:
+        raise ScenarioError(path, "technique", str(exc)) from None
+    return b

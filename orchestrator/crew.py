@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import dataclasses
 import io
 import math
 import os
@@ -505,6 +506,40 @@ def measured_cadence(rowers, path):
 # file's keys they replace, whose value then moves nothing
 SEAT_KEYS = ("mass", "fx_max", "stature", "catch_angle", "finish_angle")
 REPLACED = ("crew.mass", "crew.stature", "technique.fx_max")
+
+
+def load_checked(path, scenario, scenario_path):
+    """``load_crew`` for the boat of ``scenario`` (a validated scenario dict
+    from ``scenario_path``), checked against it as rowsim.load_crew promises:
+    one rower a seat, sides some seat order satisfies, every rower able to
+    reach the handle through the stroke at their own arc, and the crew's
+    cadence one the boat can row; the exports' work matched on its oar
+    (``match_measured_work``). ScenarioError naming the crew (or curve) file
+    and the key: ``rower[i]``, or ``cadence`` where the rower builds at the
+    boat file's rate."""
+    from . import boat as boat_mod
+    sc = scenario
+    c = match_measured_work(load_crew(path, sc["boat"]["rig"]), sc)
+    check_fits(sc, c, scenario_path)
+    seats = len(sc["seat"])
+
+    def builds(crew, i):
+        boat_mod.build_checked(crew_scenario(sc, crew, [i] * seats), scenario_path)
+
+    for i, r in enumerate(c.rowers):
+        try:
+            builds(c, i)
+        except ScenarioError as exc:
+            key, what = f"rower[{i + 1}]", r.name
+            if c.cadence is not None:        # the crew's rate rather than the rower, if the boat's suits
+                try:
+                    builds(dataclasses.replace(c, cadence=None), i)
+                    key, what = "cadence", f"{c.cadence:g} /min"
+                except ScenarioError:
+                    pass
+            raise ScenarioError(c.path, key, f"{what} in {os.path.basename(scenario_path)}: "
+                                             f"{exc.message}") from None
+    return c
 
 
 def check_overrides(overrides, crew):

@@ -208,7 +208,7 @@ def _seat_crew(st, sc, base, path, need):
     cadence if it gives one. Adds ``crew_path`` and ``crew_files`` (the crew
     file and its curve files, which the fingerprint reads) and ``crew_order``
     (the names seated, bow first) to ``st``."""
-    from . import api, crew as crew_mod
+    from . import crew as crew_mod
     need(isinstance(st["crew"], str) and st["crew"], "crew", "expected a file name")
     order = st.get("order")
     need(order is None or (isinstance(order, list) and order
@@ -217,7 +217,7 @@ def _seat_crew(st, sc, base, path, need):
     st["crew_path"] = os.path.join(base, st["crew"])
     # checked as simulate --crew checks it: one rower a seat, the sides, each
     # rower's reach at their arc and the crew's cadence in this boat
-    crew = api.load_crew(st["crew_path"], api.Scenario(sc, st["scenario_path"]))
+    crew = crew_mod.load_checked(st["crew_path"], sc, st["scenario_path"])
     try:
         idx = crew_mod.parse_order(crew, ",".join(order)) if order else list(range(len(crew.rowers)))
         crew_mod.check_order(sc, crew, idx, given=order is not None)
