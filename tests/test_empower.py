@@ -37,6 +37,21 @@ def curve_at(curve, angle):
     return curve.peak * splines.evaluate(coef, knots, u)
 
 
+def four(tmp_path, *rowers, head=""):
+    """crew.toml of a four in the M4- file: rowers A, B, ... with the given
+    tables' extra lines (a curve, an interval, a fullness), the others the
+    polynomial at 1300 N; ``head`` the lines above the rowers (a cadence)."""
+    return write(tmp_path, "crew.toml", head + "".join(
+        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
+        + (rowers[i] if i < len(rowers) else "peak_force = 1300.0\n") for i, n in enumerate("ABCD")))
+
+
+def sine_curve(tmp_path):
+    """g.csv: a generic curve, half a sine from -60 to +40 deg, peak 1000 N."""
+    return write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(
+        f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n" for a in range(-60, 41, 5)))
+
+
 def test_the_curve_passes_through_the_median_stroke_and_the_rig_sets_the_threshold(tmp_path):
     strokes = [(1, -60 + d, 5, 40 - d, 12, 1000 + 10 * d, -15) for d in (-2, -1, 0, 1, 2)]
     path = write(tmp_path, "e.csv", export(strokes))
@@ -112,9 +127,7 @@ def test_an_empower_rower_rows_as_the_same_curve_in_the_generic_layout(tmp_path,
 def test_bad_exports_exit_2_naming_the_file_and_the_line(tmp_path, capsys, change, needle):
     text = change(export([(1, -60, 5, 40, 12, 1000, -15)] * 5))
     write(tmp_path, "e.csv", text)
-    crew = write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + ('force_curve = "e.csv"\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    crew = four(tmp_path, 'force_curve = "e.csv"\n')
     code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
     assert code == 2 and out == "" and "Traceback" not in err
     assert err.count("\n") == 1 and "e.csv: line " in err and needle in err, err
@@ -129,12 +142,9 @@ def test_bad_exports_exit_2_naming_the_file_and_the_line(tmp_path, capsys, chang
 ])
 def test_a_bad_interval_exits_2(tmp_path, capsys, curve, interval, needle):
     write(tmp_path, "e.csv", export([(1, -60, 5, 40, 12, 1000, -15)] * 5))
-    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
-                                                             for a in range(-60, 41, 5)))
+    sine_curve(tmp_path)
     first = (f'force_curve = "{curve}"\n' if curve else "peak_force = 1300.0\n") + f"interval = {interval}\n"
-    crew = write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + (first if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    crew = four(tmp_path, first)
     code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
     assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
 
@@ -150,18 +160,14 @@ def test_the_export_says_what_rate_and_boat_speed_its_strokes_were_rowed_at(tmp_
     assert c.measured == {"strokes": 5, "interval": 1, "stroke_rate": 35.0, "boat_speed": 5.05,
                           "speed_source": "GPS", "work": 900.0, "oar_length": None, "inboard": None,
                           "oarlock_side": None}
-    code, out, err = run(capsys, "simulate", M4, "--crew", write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + ('force_curve = "e.csv"\ninterval = 1\n' if n == "A" else "peak_force = 1300.0\n") for n in "ABCD")),
-        "--engine", "batch")
+    code, out, err = run(capsys, "simulate", M4, "--crew", four(tmp_path, 'force_curve = "e.csv"\ninterval = 1\n'),
+                         "--engine", "batch")
     assert code == 0, err
     said = json.loads(out)["measured"]["A"]
     assert {k: said[k] for k in c.measured} == c.measured and 0.0 < said["profile_fullness"] < 1.0
     assert crew_mod.read_force_curve(EXAMPLE, "sweep").measured["speed_source"] == "GPS"
     # a generic curve says nothing of its strokes
-    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
-                                                             for a in range(-60, 41, 5)))
-    assert crew_mod.read_force_curve(str(tmp_path / "g.csv")).measured is None
+    assert crew_mod.read_force_curve(sine_curve(tmp_path)).measured is None
 
 
 WORK_HEADER = HEADER.replace(",Work,", ",Work,")        # the layout's Work column, (Joules)
@@ -176,10 +182,7 @@ def test_a_work_matched_curve_does_the_measured_work_through_the_five_points(tmp
     lever = r_h * (L - r_h) / L
     # strokes whose Work column says 900 J (export() writes it): catch -55, finish 33 deg, peak 1000 N
     path = write(tmp_path, "e.csv", export([(1, -55, 4, 33, 10, 1000, -12)] * 5))
-    crew = write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + ('force_curve = "e.csv"\nfullness = "work"\n' if n == "A" else "peak_force = 1300.0\n")
-        for n in "ABCD"))
+    crew = four(tmp_path, 'force_curve = "e.csv"\nfullness = "work"\n')
     c = api.load_crew(crew, sc).rowers[0].curve
     angle = c.catch_angle + c.knots * (c.finish_angle - c.catch_angle)
     force = c.values * c.peak
@@ -206,11 +209,8 @@ def test_a_work_matched_curve_does_the_measured_work_through_the_five_points(tmp
 ])
 def test_a_bad_fullness_exits_2(tmp_path, capsys, rower, work, needle):
     write(tmp_path, "e.csv", export([(1, -55, 4, 33, 10, 1000, -12)] * 5).replace(",600,900,", f",600,{work},"))
-    write(tmp_path, "g.csv", "angle_deg,force_N\n" + "".join(f"{a},{1000 * np.sin(np.pi * (a + 60) / 100):.3f}\n"
-                                                             for a in range(-60, 41, 5)))
-    crew = write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + (rower if n == "A" else "peak_force = 1300.0\n") for n in "ABCD"))
+    sine_curve(tmp_path)
+    crew = four(tmp_path, rower)
     code, out, err = run(capsys, "simulate", M4, "--crew", crew, "--engine", "batch")
     assert code == 2 and out == "" and err.count("\n") == 1 and needle in err, err
 
@@ -229,10 +229,7 @@ def test_the_crew_rows_at_the_exports_rate_when_asked(tmp_path, capsys):
     write(tmp_path, "c.csv", export_at(39.0))
 
     def crew(curves, cadence='"measured"'):
-        return write(tmp_path, "crew.toml", f"cadence = {cadence}\n" + "".join(
-            f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-            + (f'force_curve = "{curves[i]}"\n' if i < len(curves) else "peak_force = 1300.0\n")
-            for i, n in enumerate("ABCD")))
+        return four(tmp_path, *(f'force_curve = "{c}"\n' for c in curves), head=f"cadence = {cadence}\n")
 
     c = crew_mod.load_crew(crew(["a.csv", "b.csv"]))
     assert c.cadence == pytest.approx(37.2, abs=1e-12)        # the medians 37.0 and 37.4
@@ -270,10 +267,7 @@ def test_the_exports_oarlock_settings_are_read_and_set_beside_the_boat_files(tmp
         text = block.format(side=side, oar=oar, inboard=inboard) + export(strokes).split("\n", 1)[1]
         got = crew_mod.read_force_curve(write(tmp_path, "e.csv", text), "scull").measured
         assert (got["oar_length"], got["inboard"], got["oarlock_side"]) == said, (side, oar, inboard)
-    crew = write(tmp_path, "crew.toml", "".join(
-        f'[[rower]]\nname = "{n}"\nmass = 85.0\nstature = 1.93\nside = "both"\n'
-        + (f'force_curve = "{EXAMPLE}"\ninterval = 2\n' if n == "A" else "peak_force = 1300.0\n")
-        for n in "ABCD"))
+    crew = four(tmp_path, f'force_curve = "{EXAMPLE}"\ninterval = 2\n')
     boat = os.path.join(STUDIES, "boats", "m4-.toml")
     for extra, tail in (([], "the port oarlock, oar 3.74 m, inboard 1.15 m\n"),
                         (["--set", "rigging.oar_length=3.76"], "(rowed here on the boat file's 3.76 / 1.15 m)\n")):
