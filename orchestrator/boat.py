@@ -5,6 +5,7 @@ adapters (components/fmi/), so both engines build identical units.
 """
 from __future__ import annotations
 
+import copy
 import os
 from dataclasses import dataclass
 
@@ -85,7 +86,6 @@ def build_checked(data, path):
     rower's reach of the oar handle through the whole stroke checked;
     ScenarioError naming ``path`` (and ``technique`` for the reach) where the
     units cannot be built from these values."""
-    import copy
     try:
         b = build(copy.deepcopy(dict(data)))
     except NUMERICAL_ERRORS as exc:   # values the schema accepts but no unit can be built from

@@ -445,7 +445,7 @@ def load_crew(path, rig="sweep"):
                                     f"{' or two' if rig == 'scull' else ''}, got {shown(f)}")
             interval = r.get("interval")
             if interval is not None and (isinstance(interval, bool) or not isinstance(interval, int)
-                                         or not 1 <= interval <= 100_000):
+                                         or not 1 <= interval <= empower.MAX_INTERVAL):
                 raise ScenarioError(path, f"{key}.interval", f"expected an interval number (1, 2, ...) "
                                                              f"of the EmPower export, got {shown(interval)}")
             read = [read_force_curve(os.path.join(folder, x), rig, interval) for x in files]
@@ -503,9 +503,10 @@ def measured_cadence(rowers, path):
 
 
 # per-seat keys a seated crew sets for every seat (rower_values), and the boat
-# file's keys they replace, whose value then moves nothing
+# file's keys they replace, whose value then moves nothing: {key: what sets it now}
 SEAT_KEYS = ("mass", "fx_max", "stature", "catch_angle", "finish_angle")
-REPLACED = ("crew.mass", "crew.stature", "technique.fx_max")
+REPLACED = {"crew.mass": "seat.N.mass", "crew.stature": "the crew file's statures",
+            "technique.fx_max": "seat.N.fx_max"}
 
 
 def load_checked(path, scenario, scenario_path):

@@ -16,7 +16,7 @@ import os
 from rowsim.components import hull_coefficients
 from rowsim.components.stroke import stroke_period
 
-from . import boat, drive_time, scenario as scenario_mod
+from . import boat, crew as crew_mod, drive_time, scenario as scenario_mod
 from .errors import UsageError
 from .scenario import Field, ScenarioError, _check_value, shown
 
@@ -26,10 +26,6 @@ SAMPLERS = ("monte-carlo", "latin-hypercube", "sobol", "halton")
 DISTRIBUTIONS = ("normal", "uniform")
 STUDY_KEYS = {"scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs",
               "point", "engine", "crew", "order"}
-# the scenario keys a seated crew sets per seat (orchestrator/crew.py), so that
-# the boat file's one value moves nothing: the seat's key is the input
-CREW_SET = {"crew.mass": "seat.N.mass", "crew.stature": "the crew file's statures",
-            "technique.fx_max": "seat.N.fx_max"}
 REQUIRED_KEYS = ("scenario", "sampler", "samples", "seed", "outputs", "orders", "inputs")
 INPUT_KEYS = ("name", "key", "distribution", "mean", "std", "unit")
 ENGINE_DEFAULTS = {"steps_per_stroke": 50, "transient_strokes": 12, "chunk": 500, "drive": "measured"}
@@ -159,9 +155,10 @@ def load_study(path):
         need(isinstance(inp["key"], str) and isinstance(spec, Field) and spec.kind == "float",
              f"{where}.key", f"{shown(inp['key'])} names no numeric scenario value")
         need(inp["key"] not in keys, f"{where}.key", f"{inp['key']} is inputs[{keys.get(inp['key'])}]'s key too")
-        need("crew" not in st or inp["key"] not in CREW_SET, f"{where}.key",
+        # a key a seated crew replaces seat by seat (crew.REPLACED) moves nothing
+        need("crew" not in st or inp["key"] not in crew_mod.REPLACED, f"{where}.key",
              f"the crew file sets {inp['key']} seat by seat, so the boat file's value moves "
-             f"nothing: vary {CREW_SET.get(inp['key'])}")
+             f"nothing: vary {crew_mod.REPLACED.get(inp['key'])}")
         keys[inp["key"]] = i
         if coefficients:
             need(inp["key"] not in hull_coefficients.RECORD_KEYS + hull_coefficients.OPTIONAL_RECORD_KEYS,
@@ -208,7 +205,6 @@ def _seat_crew(st, sc, base, path, need):
     cadence if it gives one. Adds ``crew_path`` and ``crew_files`` (the crew
     file and its curve files, which the fingerprint reads) and ``crew_order``
     (the names seated, bow first) to ``st``."""
-    from . import crew as crew_mod
     need(isinstance(st["crew"], str) and st["crew"], "crew", "expected a file name")
     order = st.get("order")
     need(order is None or (isinstance(order, list) and order
