@@ -166,7 +166,10 @@ def test_killed_study_leaves_nothing_running(study_file, tmp_path, executor, how
         r = subprocess.run(command(study_file, out, executor), cwd=ROOT, capture_output=True,
                            text=True, timeout=180)
         assert r.returncode == 0, r.stderr
-        assert f" {kept}/{SAMPLES} samples" in r.stderr.splitlines()[0], r.stderr
+        # the bar's first line, once the executor is up (a LocalCluster may warn
+        # before it, e.g. that the dashboard's port is taken)
+        first_bar = next(line for line in r.stderr.splitlines() if " samples" in line)
+        assert f" {kept}/{SAMPLES} samples" in first_bar, r.stderr
         assert stored(db_path) == SAMPLES
 
 
